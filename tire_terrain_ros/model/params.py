@@ -1,0 +1,153 @@
+"""Spoke-model parameters in SI units, validated on construction.
+
+Stiffnesses are distributed over the circumference, per radian of arc
+[N/m per rad]; one of M spokes stands for 2*pi/M rad of it. Damping
+coefficients (eq. 3.37) are distributed the same way [N s/m per rad].
+``inf`` is a valid stiffness and gives the thesis' rigid limits exactly.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import MISSING, asdict, dataclass, fields, replace
+from typing import Any, Mapping
+
+INF = math.inf
+
+#: Named thesis variants and the stiffnesses each holds rigid.
+VARIANTS: dict[str, tuple[str, ...]] = {
+    "rigid-on-compliant": ("k_w_par", "k_w_perp"),
+    "compliant-on-rigid": ("k_f_par", "k_f_perp"),
+    "compliant-on-compliant": (),
+}
+
+STIFFNESSES = ("k_w_par", "k_w_perp", "k_f_par", "k_f_perp")
+
+
+class ParameterError(ValueError):
+    """A model parameter is invalid; the message names it and its value."""
+
+    def __init__(self, name: str, value: Any, reason: str) -> None:
+        super().__init__(f"parameter '{name}' = {value!r}: {reason}")
+        self.name = name
+        self.value = value
+        self.reason = reason
+
+
+@dataclass(frozen=True)
+class TireParams:
+    """Parameters of one wheel's spoke model.
+
+    Attributes:
+        radius_m: undeformed radius R [m].
+        spokes: spoke count M (>= 3).
+        k_w_par: tyre circumferential stiffness k_w∥ [N/m per rad].
+        k_w_perp: tyre radial stiffness k_w⊥ [N/m per rad].
+        k_f_par: terrain tangential stiffness k_f∥ [N/m per rad].
+        k_f_perp: terrain normal stiffness k_f⊥ [N/m per rad].
+        mu: Coulomb friction coefficient μ (>= 0).
+        c1: tangential damping at the spoke tip [N s/m per rad].
+        c2: normal damping at the spoke tip [N s/m per rad].
+    """
+
+    radius_m: float
+    spokes: int
+    k_w_par: float
+    k_w_perp: float
+    k_f_par: float
+    k_f_perp: float
+    mu: float
+    c1: float = 0.0
+    c2: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_positive_finite("radius_m", self.radius_m)
+        if isinstance(self.spokes, bool) or not float(self.spokes).is_integer() or self.spokes < 3:
+            raise ParameterError("spokes", self.spokes, "must be an integer >= 3")
+        object.__setattr__(self, "spokes", int(self.spokes))
+        for name in STIFFNESSES:
+            value = _as_float(name, getattr(self, name))
+            if math.isnan(value) or value <= 0.0:
+                raise ParameterError(name, getattr(self, name), "stiffness must be > 0 (inf = rigid)")
+            object.__setattr__(self, name, value)
+        for tyre, terrain, direction in (("k_w_par", "k_f_par", "tangential"),
+                                         ("k_w_perp", "k_f_perp", "normal")):
+            if math.isinf(getattr(self, tyre)) and math.isinf(getattr(self, terrain)):
+                raise ParameterError(
+                    terrain, getattr(self, terrain),
+                    f"{tyre} is also inf: rigid tyre on rigid terrain has no {direction} compliance")
+        mu = _as_float("mu", self.mu)
+        if not math.isfinite(mu) or mu < 0.0:
+            raise ParameterError("mu", self.mu, "friction coefficient must be finite and >= 0")
+        object.__setattr__(self, "mu", mu)
+        for name in ("c1", "c2"):
+            value = _as_float(name, getattr(self, name))
+            if not math.isfinite(value) or value < 0.0:
+                raise ParameterError(name, getattr(self, name), "damping must be finite and >= 0")
+            object.__setattr__(self, name, value)
+
+    @property
+    def variant(self) -> str:
+        """The thesis variant these stiffnesses describe."""
+        if math.isinf(self.k_w_par) and math.isinf(self.k_w_perp):
+            return "rigid-on-compliant"
+        if math.isinf(self.k_f_par) and math.isinf(self.k_f_perp):
+            return "compliant-on-rigid"
+        return "compliant-on-compliant"
+
+    @property
+    def spoke_arc_rad(self) -> float:
+        """Arc one spoke stands for, 2*pi/M [rad]."""
+        return 2.0 * math.pi / self.spokes
+
+    def replace(self, **changes: Any) -> "TireParams":
+        """A validated copy with some fields changed."""
+        return replace(self, **changes)
+
+    def to_mapping(self) -> dict[str, Any]:
+        """Plain dict of the fields (with the variant), as a parameter file holds them."""
+        out: dict[str, Any] = {"variant": self.variant}
+        out.update(asdict(self))
+        return out
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "TireParams":
+        """Build from a mapping of field names, optionally with ``variant``.
+
+        A variant forces its rigid stiffnesses to ``inf``; a finite value given for
+        one of them is an error, not silently replaced.
+
+        Raises:
+            ParameterError: unknown or missing key, bad value, variant conflict.
+        """
+        known = {f.name for f in fields(cls)}
+        data = dict(values)
+        variant = data.pop("variant", None)
+        for key in data:
+            if key not in known:
+                raise ParameterError(key, data[key], f"unknown parameter (known: {', '.join(sorted(known))})")
+        if variant is not None:
+            if variant not in VARIANTS:
+                raise ParameterError("variant", variant, f"must be one of {', '.join(VARIANTS)}")
+            for name in VARIANTS[variant]:
+                if name in data and math.isfinite(_as_float(name, data[name])):
+                    raise ParameterError(name, data[name], f"must be inf (or omitted) for variant {variant}")
+                data[name] = INF
+        missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in data]
+        if missing:
+            raise ParameterError(missing[0], None, "missing")
+        return cls(**data)
+
+
+def _as_float(name: str, value: Any) -> float:
+    if isinstance(value, bool):
+        raise ParameterError(name, value, "must be a number")
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(name, value, "must be a number") from None
+
+
+def _check_positive_finite(name: str, value: Any) -> None:
+    v = _as_float(name, value)
+    if not math.isfinite(v) or v <= 0.0:
+        raise ParameterError(name, value, "must be finite and > 0")

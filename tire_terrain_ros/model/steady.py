@@ -1,0 +1,270 @@
+"""Steady-state analyses of the continuum spoke model (thesis section 3.2).
+
+In steady rolling every spoke follows the same path through the patch, so the
+steady state is one pass of a single spoke's history along phi, from entry at
++phi0 to exit at -phi0, computed with the distributed stiffnesses (per radian)
+and integrated over the arc. All functions broadcast over operating points and
+over parameter arrays, so a whole fit's worth of conditions (and perturbed
+parameter sets for a Jacobian) is one call.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .contact import effective_stiffness
+from .params import TireParams
+
+Array = NDArray[np.float64]
+
+FIELDS = ("radius_m", "k_w_par", "k_w_perp", "k_f_par", "k_f_perp", "mu", "c1", "c2")
+
+
+def param_arrays(params: TireParams | Mapping[str, ArrayLike]) -> dict[str, Array]:
+    """Model parameters as float arrays (a TireParams, or a mapping of arrays)."""
+    if isinstance(params, TireParams):
+        return {k: np.asarray(float(getattr(params, k))) for k in FIELDS}
+    out = {k: np.asarray(params[k], dtype=float) for k in FIELDS if k in params}
+    out.setdefault("c1", np.asarray(0.0))
+    out.setdefault("c2", np.asarray(0.0))
+    missing = [k for k in FIELDS if k not in out]
+    if missing:
+        raise KeyError(f"parameter arrays lack {', '.join(missing)}")
+    return out
+
+
+@dataclass(frozen=True)
+class SteadyRolling:
+    """Steady rolling at (deflection, slip); every field broadcast to one shape.
+
+    Signs: net pull > 0 pulls the wheel forward (+x); gross thrust > 0 when the
+    axle drives (driving torque / R); dissipation is the power lost in the patch.
+    """
+
+    deflection_m: Array
+    slip: Array
+    load_n: Array
+    net_pull_n: Array
+    gross_thrust_n: Array
+    torque_y_nm: Array
+    stick_share: Array
+    dissipation_w: Array
+    input_power_w: Array  # GT R omega - NP U: what axle and drawbar feed into the patch
+    spin_rate_rad_s: Array
+
+    @property
+    def gross_thrust_ratio(self) -> Array:
+        """GTR = GT / W."""
+        return self.gross_thrust_n / self.load_n
+
+    @property
+    def net_pull_ratio(self) -> Array:
+        """NPR = NP / W."""
+        return self.net_pull_n / self.load_n
+
+
+def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike, slip: ArrayLike,
+                   spin_rate_rad_s: ArrayLike = 1.0, n_points: int = 401) -> SteadyRolling:
+    """Steady rolling at deflection delta [m] and slip ratio s = 1 - U/(R omega).
+
+    ``slip = -inf`` is the locked wheel dragged forward (omega = 0, U > 0); then
+    ``spin_rate_rad_s`` is read as the forward speed U / R. Damping forces scale
+    with the spin rate; without damping the results do not depend on it.
+
+    Args:
+        params: a parameter set, or a mapping of parameter arrays (broadcast).
+        deflection_m: deflection delta = R - eta, 0 < delta < R.
+        slip: slip ratio(s), broadcast against the deflection.
+        spin_rate_rad_s: omega, used for damping and the dissipated power.
+        n_points: grid points along the contact arc (accuracy ~ 1/n²).
+    """
+    p = param_arrays(params)
+    delta = np.asarray(deflection_m, dtype=float)
+    slip = np.asarray(slip, dtype=float)
+    omega = np.asarray(spin_rate_rad_s, dtype=float)
+    shape = np.broadcast_shapes(delta.shape, slip.shape, omega.shape, *(v.shape for v in p.values()))
+    delta, slip, omega = (np.broadcast_to(a, shape) for a in (delta, slip, omega))
+    p = {k: np.broadcast_to(v, shape) for k, v in p.items()}
+    radius, mu = p["radius_m"], p["mu"]
+    if np.any(~(delta > 0.0)) or np.any(delta >= radius):
+        raise ValueError(f"deflection_m must be in (0, R): got {np.unique(delta)[:5]}")
+    if np.any(np.isnan(slip)) or np.any(slip == np.inf):
+        raise ValueError(f"slip must be a number or -inf (locked): got {np.unique(slip)[:5]}")
+    sw_par, sw_perp, sf_par, sf_perp = (1.0 / p[k] for k in ("k_w_par", "k_w_perp", "k_f_par", "k_f_perp"))
+    eta = radius - delta
+    phi0 = np.arccos(eta / radius)
+    locked = np.isneginf(slip)
+    travel = np.where(locked, 0.0, 1.0 - np.where(locked, 0.0, slip))  # U / (R omega)
+    n = int(n_points)
+    weights = np.full(n, 1.0 / (n - 1))
+    weights[[0, -1]] *= 0.5
+    dphi = 2.0 * phi0 / (n - 1)
+
+    anchor = radius * np.sin(phi0)  # C = P at entry, relative to the hub
+    sums = [np.zeros(shape) for _ in range(5)]  # W, NP, tau, stick, dissipation
+    load, pull, torque, stick, loss = sums
+    for j in range(n):
+        phi = phi0 * (1.0 - 2.0 * j / (n - 1))
+        cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+        pen = np.maximum(radius * cos_phi - eta, 0.0)
+        if j == n - 1:
+            pen = np.zeros(shape)
+        k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, sw_par, sw_perp, sf_par, sf_perp)
+        tip_x = radius * sin_phi
+        if j > 0:
+            anchor = anchor - radius * travel * dphi
+        held = tip_x - anchor
+        e_held = 0.5 * (k11 * held * held - 2.0 * k12 * held * pen + k22 * pen * pen)
+        lo, hi = _bounds(k11, k12, k22, mu, tip_x, pen)
+        if locked.any():  # locked: every spoke held at the forward-slip bound
+            anchor = np.where(locked, lo, anchor)
+        new = np.minimum(np.maximum(anchor, lo), hi)
+        if j > 0:
+            stick += np.where(np.abs(new - anchor) <= 1e-12 * radius, 1.0, 0.0) / (n - 1)
+        anchor = new
+        dx = tip_x - anchor
+        fx = k12 * pen - k11 * dx
+        fz = k22 * pen - k12 * dx
+        e_new = 0.5 * (fz * pen - fx * dx)
+        loss += np.where(locked, 0.0, e_held - e_new)
+        if j == n - 1:
+            loss += np.where(locked, 0.0, e_new)  # what is still stored at exit is lost
+            fx, fz = np.where(locked, fx, 0.0 * fx), np.where(locked, fz, 0.0 * fz)
+        tau = -(anchor * fz + eta * fx) + (sf_par - sf_perp) * fx * fz
+        if np.any(p["c1"] > 0.0) or np.any(p["c2"] > 0.0):
+            vpx = radius * omega * (np.where(locked, 1.0, travel) - np.where(locked, 0.0, cos_phi))
+            vpz = -radius * omega * np.where(locked, 0.0, sin_phi)
+            fdx, fdz = -p["c1"] * vpx, -p["c2"] * vpz
+            fx, fz = fx + fdx, fz + fdz
+            tau = tau - radius * (cos_phi * fdx + sin_phi * fdz)
+            loss += weights[j] * 2.0 * phi0 * (p["c1"] * vpx * vpx + p["c2"] * vpz * vpz) / np.where(
+                locked, 1.0, np.maximum(omega, 1e-300))
+        w_j = weights[j] * 2.0 * phi0
+        load += w_j * fz
+        pull += w_j * fx
+        torque += w_j * tau
+    gross = -torque / radius
+    # per pass the patch loses `loss` per radian of spokes; spokes pass at omega rad/s
+    dissipation = np.where(locked, -pull * radius * omega, loss * omega)
+    speed = radius * omega * np.where(locked, 1.0, travel)  # U [m/s]
+    spin = np.where(locked, 0.0, omega)
+    return SteadyRolling(deflection_m=np.asarray(delta), slip=np.asarray(slip), load_n=load, net_pull_n=pull,
+                         gross_thrust_n=gross, torque_y_nm=torque, stick_share=np.where(locked, 0.0, stick),
+                         dissipation_w=dissipation, input_power_w=gross * radius * spin - pull * speed,
+                         spin_rate_rad_s=np.asarray(omega))
+
+
+def _bounds(k11: Array, k12: Array, k22: Array, mu: Array, tip_x: Array, pen: Array) -> tuple[Array, Array]:
+    slope_f = k11 + mu * k12
+    slope_b = k11 - mu * k12
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lo = np.where(slope_f > 0.0, tip_x - (mu * k22 + k12) * pen / slope_f, -np.inf)
+        hi = np.where(slope_b > 0.0, tip_x + (mu * k22 - k12) * pen / slope_b, np.inf)
+    return lo, hi
+
+
+@dataclass(frozen=True)
+class LoadDeflection:
+    """Quasi-static vertical loading without rotation, per deflection."""
+
+    deflection_m: Array
+    load_n: Array
+    slip_share: Array  # share of the contact arc in slip
+    net_pull_n: Array  # horizontal force: zero by symmetry, kept as a check
+
+
+def load_deflection(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike,
+                    n_points: int = 801) -> LoadDeflection:
+    """Normal load W(delta) of the continuum when lowered vertically, stick and slip resolved.
+
+    By Lemma 1 and Corollary 2 a spoke's phase does not depend on the lowering
+    speed or depth, so its final state is the projection of C = P (its onset
+    point) onto the friction bounds at its final penetration.
+    """
+    p = param_arrays(params)
+    delta = np.asarray(deflection_m, dtype=float)
+    shape = np.broadcast_shapes(delta.shape, *(v.shape for v in p.values()))
+    delta = np.broadcast_to(delta, shape)
+    p = {k: np.broadcast_to(v, shape) for k, v in p.items()}
+    radius, mu = p["radius_m"], p["mu"]
+    if np.any(~(delta > 0.0)) or np.any(delta >= radius):
+        raise ValueError(f"deflection_m must be in (0, R): got {np.unique(delta)[:5]}")
+    eta = radius - delta
+    phi0 = np.arccos(eta / radius)
+    u = np.linspace(-1.0, 1.0, n_points)
+    phi = phi0[..., None] * u
+    sw_par, sw_perp, sf_par, sf_perp = (1.0 / p[k][..., None] for k in ("k_w_par", "k_w_perp", "k_f_par",
+                                                                        "k_f_perp"))
+    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+    r = radius[..., None]
+    pen = np.maximum(r * cos_phi - eta[..., None], 0.0)
+    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, sw_par, sw_perp, sf_par, sf_perp)
+    tip_x = r * sin_phi
+    lo, hi = _bounds(k11, k12, k22, mu[..., None], tip_x, pen)
+    anchor = np.minimum(np.maximum(tip_x, lo), hi)
+    slipping = np.abs(anchor - tip_x) > 1e-12 * r
+    dx = tip_x - anchor
+    fz = k22 * pen - k12 * dx
+    fx = k12 * pen - k11 * dx
+    w = np.full(n_points, 1.0 / (n_points - 1))
+    w[[0, -1]] *= 0.5
+    arc = 2.0 * phi0
+    return LoadDeflection(deflection_m=np.asarray(delta), load_n=arc * (fz @ w), slip_share=slipping.mean(axis=-1),
+                          net_pull_n=arc * (fx @ w))
+
+
+def load_deflection_all_stick(params: TireParams, deflection_m: ArrayLike, order: int = 96) -> Array:
+    """W = ∫ K22(phi) (R cos phi - eta) dphi over the patch: the all-stick closed form.
+
+    Evaluated with Gauss-Legendre quadrature of ``order`` nodes, exact to
+    rounding for these smooth integrands.
+    """
+    delta = np.asarray(deflection_m, dtype=float)
+    radius = params.radius_m
+    phi0 = np.arccos((radius - delta) / radius)
+    x, wts = np.polynomial.legendre.leggauss(order)
+    phi = phi0[..., None] * x
+    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
+                                                                           "k_f_perp"))
+    _, _, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
+    pen = radius * np.cos(phi) - (radius - delta)[..., None]
+    return phi0 * ((k22 * pen) @ wts)
+
+
+def load_deflection_rigid_tyre(k_f_perp: float, radius_m: float, deflection_m: ArrayLike) -> Array:
+    """Eq. 3.53 integrated: W = 2 k_f⊥ R (sin phi0 - phi0 cos phi0) for k_w >> k_f."""
+    delta = np.asarray(deflection_m, dtype=float)
+    phi0 = np.arccos(1.0 - delta / radius_m)
+    return 2.0 * k_f_perp * radius_m * (np.sin(phi0) - phi0 * np.cos(phi0))
+
+
+def free_rolling_slip_estimate(radius_m: float, deflection_m: ArrayLike) -> Array:
+    """s_f ≈ 1 - sin(phi0)/phi0 ≈ delta/(3R): the small positive slip of free rolling."""
+    phi0 = np.arccos(1.0 - np.asarray(deflection_m, dtype=float) / radius_m)
+    return 1.0 - np.sin(phi0) / phi0
+
+
+def slip_band(params: TireParams, phi: ArrayLike) -> NDArray[np.bool_]:
+    """Where a vertically loaded spoke slips: |K12(phi)| > mu K22(phi) (root manifold, eq. 3.45)."""
+    phi = np.asarray(phi, dtype=float)
+    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
+                                                                           "k_f_perp"))
+    _, k12, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
+    return np.abs(k12) > params.mu * k22
+
+
+def critical_mu_of_angle(params: TireParams, phi: ArrayLike) -> Array:
+    """mu at which a spoke at phi is on the stick/slip boundary in vertical loading: |K12|/K22."""
+    phi = np.asarray(phi, dtype=float)
+    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
+                                                                           "k_f_perp"))
+    _, k12, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
+    return np.abs(k12) / k22
+
+
+def as_params(values: Any) -> TireParams:
+    """Accept a TireParams or a mapping for it."""
+    return values if isinstance(values, TireParams) else TireParams.from_mapping(values)
