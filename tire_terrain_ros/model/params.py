@@ -8,8 +8,11 @@ coefficients (eq. 3.37) are distributed the same way [N s/m per rad].
 from __future__ import annotations
 
 import math
-from dataclasses import MISSING, asdict, dataclass, fields, replace
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from typing import Any, Mapping
+
+from .effects import Effects
+from .errors import ParameterError
 
 INF = math.inf
 
@@ -21,16 +24,6 @@ VARIANTS: dict[str, tuple[str, ...]] = {
 }
 
 STIFFNESSES = ("k_w_par", "k_w_perp", "k_f_par", "k_f_perp")
-
-
-class ParameterError(ValueError):
-    """A model parameter is invalid; the message names it and its value."""
-
-    def __init__(self, name: str, value: Any, reason: str) -> None:
-        super().__init__(f"parameter '{name}' = {value!r}: {reason}")
-        self.name = name
-        self.value = value
-        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -47,6 +40,7 @@ class TireParams:
         mu: Coulomb friction coefficient μ (>= 0).
         c1: tangential damping at the spoke tip [N s/m per rad].
         c2: normal damping at the spoke tip [N s/m per rad].
+        effects: optional extensions of the contact law (:mod:`.effects`), off by default.
     """
 
     radius_m: float
@@ -58,6 +52,7 @@ class TireParams:
     mu: float
     c1: float = 0.0
     c2: float = 0.0
+    effects: Effects = field(default_factory=Effects)
 
     def __post_init__(self) -> None:
         _check_positive_finite("radius_m", self.radius_m)
@@ -84,6 +79,10 @@ class TireParams:
             if not math.isfinite(value) or value < 0.0:
                 raise ParameterError(name, getattr(self, name), "damping must be finite and >= 0")
             object.__setattr__(self, name, value)
+        if isinstance(self.effects, Mapping):
+            object.__setattr__(self, "effects", Effects.from_mapping(self.effects))
+        elif not isinstance(self.effects, Effects):
+            raise ParameterError("effects", self.effects, "must be an Effects or a mapping of effect values")
 
     @property
     def variant(self) -> str:
@@ -107,6 +106,8 @@ class TireParams:
         """Plain dict of the fields (with the variant), as a parameter file holds them."""
         out: dict[str, Any] = {"variant": self.variant}
         out.update(asdict(self))
+        if not self.effects.active:
+            del out["effects"]
         return out
 
     @classmethod
@@ -122,6 +123,9 @@ class TireParams:
         known = {f.name for f in fields(cls)}
         data = dict(values)
         variant = data.pop("variant", None)
+        effects = {k.split(".", 1)[1]: data.pop(k) for k in list(data) if k.startswith("effects.")}
+        if effects:
+            data["effects"] = {**dict(data.get("effects", {})), **effects}
         for key in data:
             if key not in known:
                 raise ParameterError(key, data[key], f"unknown parameter (known: {', '.join(sorted(known))})")
@@ -132,7 +136,8 @@ class TireParams:
                 if name in data and math.isfinite(_as_float(name, data[name])):
                     raise ParameterError(name, data[name], f"must be inf (or omitted) for variant {variant}")
                 data[name] = INF
-        missing = [f.name for f in fields(cls) if f.default is MISSING and f.name not in data]
+        missing = [f.name for f in fields(cls)
+                   if f.default is MISSING and f.default_factory is MISSING and f.name not in data]
         if missing:
             raise ParameterError(missing[0], None, "missing")
         return cls(**data)

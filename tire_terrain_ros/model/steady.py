@@ -9,6 +9,7 @@ parameter sets for a Jacobian) is one call.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -16,6 +17,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .contact import effective_stiffness
+from .law import SpokeLaw
 from .params import TireParams
 
 Array = NDArray[np.float64]
@@ -66,95 +68,125 @@ class SteadyRolling:
         return self.net_pull_n / self.load_n
 
 
+def _law(params: TireParams | Mapping[str, ArrayLike]) -> SpokeLaw:
+    if isinstance(params, TireParams):
+        return SpokeLaw.build([params], 1.0)
+    return SpokeLaw.from_arrays(params)
+
+
+def _law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:
+    return [np.shape(getattr(law, f.name)) for f in dataclasses.fields(law)
+            if isinstance(getattr(law, f.name), np.ndarray)]
+
+
 def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike, slip: ArrayLike,
                    spin_rate_rad_s: ArrayLike = 1.0, n_points: int = 401) -> SteadyRolling:
     """Steady rolling at deflection delta [m] and slip ratio s = 1 - U/(R omega).
 
     ``slip = -inf`` is the locked wheel dragged forward (omega = 0, U > 0); then
-    ``spin_rate_rad_s`` is read as the forward speed U / R. Damping forces scale
-    with the spin rate; without damping the results do not depend on it.
+    ``spin_rate_rad_s`` is read as the forward speed U / R. Damping, bulldozing
+    power and slip-rate friction depend on the spin rate; the base model does not.
 
     Args:
-        params: a parameter set, or a mapping of parameter arrays (broadcast).
-        deflection_m: deflection delta = R - eta, 0 < delta < R.
+        params: a parameter set, or a mapping of parameter arrays (broadcast;
+            keys as TireParams fields, effects as ``effects.<name>``).
+        deflection_m: deflection delta = R - eta below the undisturbed surface, 0 < delta < R.
         slip: slip ratio(s), broadcast against the deflection.
-        spin_rate_rad_s: omega, used for damping and the dissipated power.
-        n_points: grid points along the contact arc (accuracy ~ 1/n²).
+        spin_rate_rad_s: omega [rad/s].
+        n_points: grid points along the contact arc (error ~ 1/n²).
     """
-    p = param_arrays(params)
+    law = _law(params)
     delta = np.asarray(deflection_m, dtype=float)
     slip = np.asarray(slip, dtype=float)
     omega = np.asarray(spin_rate_rad_s, dtype=float)
-    shape = np.broadcast_shapes(delta.shape, slip.shape, omega.shape, *(v.shape for v in p.values()))
+    shape = np.broadcast_shapes(delta.shape, slip.shape, omega.shape, *_law_shapes(law))
+    radius = np.broadcast_to(law.radius, shape)
     delta, slip, omega = (np.broadcast_to(a, shape) for a in (delta, slip, omega))
-    p = {k: np.broadcast_to(v, shape) for k, v in p.items()}
-    radius, mu = p["radius_m"], p["mu"]
     if np.any(~(delta > 0.0)) or np.any(delta >= radius):
         raise ValueError(f"deflection_m must be in (0, R): got {np.unique(delta)[:5]}")
     if np.any(np.isnan(slip)) or np.any(slip == np.inf):
         raise ValueError(f"slip must be a number or -inf (locked): got {np.unique(slip)[:5]}")
-    sw_par, sw_perp, sf_par, sf_perp = (1.0 / p[k] for k in ("k_w_par", "k_w_perp", "k_f_par", "k_f_perp"))
     eta = radius - delta
     phi0 = np.arccos(eta / radius)
     locked = np.isneginf(slip)
     travel = np.where(locked, 0.0, 1.0 - np.where(locked, 0.0, slip))  # U / (R omega)
     n = int(n_points)
-    weights = np.full(n, 1.0 / (n - 1))
-    weights[[0, -1]] *= 0.5
     dphi = 2.0 * phi0 / (n - 1)
+    weights = np.full(n, 1.0)
+    weights[[0, -1]] = 0.5
 
     anchor = radius * np.sin(phi0)  # C = P at entry, relative to the hub
-    sums = [np.zeros(shape) for _ in range(5)]  # W, NP, tau, stick, dissipation
-    load, pull, torque, stick, loss = sums
+    inside = np.ones(shape, dtype=bool)
+    pen_max = np.zeros(shape)
+    slip_travel = np.zeros(shape)
+    shear_travel = np.zeros(shape)
+    prev_sin = np.sin(phi0)
+    load, pull, torque, loss, stick, contact_steps = (np.zeros(shape) for _ in range(6))
+    damping_power = np.zeros(shape)
+    history = law.history or law.shear
     for j in range(n):
         phi = phi0 * (1.0 - 2.0 * j / (n - 1))
         cos_phi, sin_phi = np.cos(phi), np.sin(phi)
-        pen = np.maximum(radius * cos_phi - eta, 0.0)
-        if j == n - 1:
-            pen = np.zeros(shape)
-        k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, sw_par, sw_perp, sf_par, sf_perp)
-        tip_x = radius * sin_phi
+        geo = np.zeros(shape) if j == n - 1 else np.maximum(radius * cos_phi - eta, 0.0)
         if j > 0:
             anchor = anchor - radius * travel * dphi
-        held = tip_x - anchor
-        e_held = 0.5 * (k11 * held * held - 2.0 * k12 * held * pen + k22 * pen * pen)
-        lo, hi = _bounds(k11, k12, k22, mu, tip_x, pen)
+        pen = geo
+        if history:
+            pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel), 0.0)
+            shear_travel = shear_travel + np.abs(radius * travel * dphi + radius * (sin_phi - prev_sin))
+        tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
+        mu = law.friction(np.where(locked, np.inf, shear_travel) if law.shear else None,
+                          tip_speed if law.rate else None)
         if locked.any():  # locked: every spoke held at the forward-slip bound
+            lo, _ = _bounds_of(law, cos_phi, sin_phi, pen, mu)
             anchor = np.where(locked, lo, anchor)
-        new = np.minimum(np.maximum(anchor, lo), hi)
+        res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
         if j > 0:
-            stick += np.where(np.abs(new - anchor) <= 1e-12 * radius, 1.0, 0.0) / (n - 1)
-        anchor = new
-        dx = tip_x - anchor
-        fx = k12 * pen - k11 * dx
-        fz = k22 * pen - k12 * dx
-        e_new = 0.5 * (fz * pen - fx * dx)
-        loss += np.where(locked, 0.0, e_held - e_new)
-        if j == n - 1:
-            loss += np.where(locked, 0.0, e_new)  # what is still stored at exit is lost
-            fx, fz = np.where(locked, fx, 0.0 * fx), np.where(locked, fz, 0.0 * fz)
-        tau = -(anchor * fz + eta * fx) + (sf_par - sf_perp) * fx * fz
-        if np.any(p["c1"] > 0.0) or np.any(p["c2"] > 0.0):
-            vpx = radius * omega * (np.where(locked, 1.0, travel) - np.where(locked, 0.0, cos_phi))
+            stepping = inside & ~locked
+            contact_steps += stepping
+            stick += stepping & (np.abs(res.slip) <= 1e-12 * radius)
+        loss += np.where(locked, 0.0, res.e_held - res.e_new)
+        leaving = inside & (pen <= 0.0) & (j > 0)
+        loss += np.where(locked | ~leaving, 0.0, res.e_new)  # what stays stored at exit is lost
+        fx = np.where(leaving & ~locked, 0.0, res.fx)
+        fz = np.where(leaving & ~locked, 0.0, res.fz)
+        anchor = res.anchor
+        tau = law.torque(fx, fz, anchor, eta)
+        if law.damped:
+            vpx = tip_speed
             vpz = -radius * omega * np.where(locked, 0.0, sin_phi)
-            fdx, fdz = -p["c1"] * vpx, -p["c2"] * vpz
+            fdx, fdz = -law.c1 * vpx * inside, -law.c2 * vpz * inside
             fx, fz = fx + fdx, fz + fdz
-            tau = tau - radius * (cos_phi * fdx + sin_phi * fdz)
-            loss += weights[j] * 2.0 * phi0 * (p["c1"] * vpx * vpx + p["c2"] * vpz * vpz) / np.where(
-                locked, 1.0, np.maximum(omega, 1e-300))
-        w_j = weights[j] * 2.0 * phi0
+            tau = tau + radius * (cos_phi * fdx + sin_phi * fdz)
+            damping_power += weights[j] * dphi * -(fdx * vpx + fdz * vpz)
+        if history:
+            pen_max = np.maximum(pen_max, geo)
+            slip_travel = slip_travel + np.abs(res.slip)
+            prev_sin = sin_phi
+        inside = inside & ~leaving
+        w_j = weights[j] * dphi
         load += w_j * fz
         pull += w_j * fx
         torque += w_j * tau
-    gross = -torque / radius
-    # per pass the patch loses `loss` per radian of spokes; spokes pass at omega rad/s
-    dissipation = np.where(locked, -pull * radius * omega, loss * omega)
     speed = radius * omega * np.where(locked, 1.0, travel)  # U [m/s]
+    push = np.broadcast_to(law.bulldozing_n_m2, shape) * delta * delta
+    pull = pull - push
+    torque = torque + eta * push
+    gross = -torque / radius
     spin = np.where(locked, 0.0, omega)
+    # per pass the patch loses `loss` per radian of spokes; spokes pass at omega rad/s
+    dissipation = np.where(locked, -pull * speed, loss * omega + damping_power + push * speed)
+    share = np.where(contact_steps > 0, stick / np.maximum(contact_steps, 1.0), 0.0)
     return SteadyRolling(deflection_m=np.asarray(delta), slip=np.asarray(slip), load_n=load, net_pull_n=pull,
-                         gross_thrust_n=gross, torque_y_nm=torque, stick_share=np.where(locked, 0.0, stick),
+                         gross_thrust_n=gross, torque_y_nm=torque, stick_share=share,
                          dissipation_w=dissipation, input_power_w=gross * radius * spin - pull * speed,
                          spin_rate_rad_s=np.asarray(omega))
+
+
+def _bounds_of(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float
+               ) -> tuple[Array, Array]:
+    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
+    return _bounds(k11, k12, k22, mu, law.radius * sin_phi, pen)
 
 
 def _bounds(k11: Array, k12: Array, k22: Array, mu: Array, tip_x: Array, pen: Array) -> tuple[Array, Array]:

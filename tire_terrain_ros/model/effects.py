@@ -1,0 +1,114 @@
+"""Optional physical effects beyond the base spoke model, each with few parameters.
+
+They are the candidate explanations of a sim-to-real gap (``tire-terrain
+diagnose``) and options of the model and the node (``tire.effects.<name>``).
+All default to off, which is exactly the model of MODEL.md.
+
+- ``sinkage_exponent`` n: Bekker-type pressure–sinkage; the terrain's normal
+  stiffness scales as (pi / (R/10))^(n-1), so a rigid wheel's spoke load goes as pi^n.
+- ``plastic_ratio`` rho in [0, 1): terrain that does not recover; unloading from
+  the deepest penetration leaves a permanent set rho x pi_max (compaction, rut).
+- ``slip_sinkage``: terrain dug away per metre of anchor slip (slip-sinkage) [m/m].
+- ``bulldozing_n_m2``: soil pushed ahead of the wheel, a resisting force
+  c_b x deflection² against the direction of travel [N/m²].
+- ``shear_length_m`` K: Janosi–Hanamoto; the friction limit builds up as
+  mu (1 - exp(-j/K)) with the tip's shear travel j since contact onset [m] (0 = Coulomb).
+- ``rate_friction``: slip-rate dependent friction, mu (1 + c ln(1 + |v|/v_ref))
+  with the tip's sliding speed v over the ground; ``rate_friction_ref_m_s`` = v_ref.
+- contact damping is the model's own c1, c2 (eq. 3.37).
+
+Measurement effects (sensor lag, offset, gain) are not physics of the contact;
+:class:`Observation` applies them to model outputs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import ParameterError
+
+
+@dataclass(frozen=True)
+class Effects:
+    """Switchable extensions of the contact law (all off by default)."""
+
+    sinkage_exponent: float = 1.0
+    plastic_ratio: float = 0.0
+    slip_sinkage: float = 0.0
+    bulldozing_n_m2: float = 0.0
+    shear_length_m: float = 0.0
+    rate_friction: float = 0.0
+    rate_friction_ref_m_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        limits = {
+            "sinkage_exponent": (0.2, 3.0, True, True),
+            "plastic_ratio": (0.0, 1.0, True, False),
+            "slip_sinkage": (0.0, math.inf, True, False),
+            "bulldozing_n_m2": (0.0, math.inf, True, False),
+            "shear_length_m": (0.0, math.inf, True, False),
+            "rate_friction": (0.0, math.inf, True, False),
+            "rate_friction_ref_m_s": (0.0, math.inf, False, False),
+        }
+        for name, (lo, hi, lo_closed, hi_closed) in limits.items():
+            raw = getattr(self, name)
+            try:
+                value = float(raw)
+            except (TypeError, ValueError):
+                raise ParameterError(f"effects.{name}", raw, "must be a number") from None
+            ok = math.isfinite(value) and (value >= lo if lo_closed else value > lo) and (
+                value <= hi if hi_closed else value < hi)
+            if not ok:
+                span = f"{'[' if lo_closed else '('}{lo}, {hi}{']' if hi_closed else ')'}"
+                raise ParameterError(f"effects.{name}", raw, f"must be finite and in {span}")
+            object.__setattr__(self, name, value)
+
+    @property
+    def active(self) -> tuple[str, ...]:
+        """Names of the effects that are switched on."""
+        base = Effects()
+        return tuple(f.name for f in fields(self) if f.name != "rate_friction_ref_m_s"
+                     and getattr(self, f.name) != getattr(base, f.name))
+
+    def to_mapping(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any]) -> "Effects":
+        known = {f.name for f in fields(cls)}
+        for key in values:
+            if key not in known:
+                raise ParameterError(f"effects.{key}", values[key], f"unknown effect (known: {', '.join(sorted(known))})")
+        return cls(**dict(values))
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Measurement model: what a force sensor reports of a true signal.
+
+    reported = gain x (first-order lag of the true value, time constant lag_s) + offset.
+    """
+
+    lag_s: float = 0.0
+    gain: float = 1.0
+    offset: float = 0.0
+
+    def apply(self, values: ArrayLike, time_s: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Apply lag (needs ``time_s``), gain and offset along the last axis."""
+        y = np.array(values, dtype=float)
+        if self.lag_s > 0.0:
+            if time_s is None:
+                raise ValueError("lag_s > 0 needs time_s")
+            t = np.asarray(time_s, dtype=float)
+            alpha = 1.0 - np.exp(-np.diff(t, prepend=t[0]) / self.lag_s)
+            out = np.empty_like(y)
+            state = y[..., 0].copy()
+            for i in range(y.shape[-1]):
+                state = state + alpha[i] * (y[..., i] - state)
+                out[..., i] = state
+            y = out
+        return self.gain * y + self.offset

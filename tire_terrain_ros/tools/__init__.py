@@ -1,0 +1,1 @@
+"""Tools: fitting, diagnosis, reports, benchmarks."""
