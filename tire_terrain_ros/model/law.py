@@ -192,7 +192,7 @@ class SpokeLaw:
         dx = tip_x - moved
         if out is None:
             out = np.empty((4,) + np.shape(dx))
-        fx, fz, e_hold, e_new = out[0], out[1], out[2], out[3]
+        fx, fz, e_hold, e_new = out[0, ...], out[1, ...], out[2, ...], out[3, ...]
         np.multiply(k12_pen - k11 * dx, contact, out=fx)
         np.multiply(k22_pen - k12 * dx, contact, out=fz)
         np.multiply(e_held, contact, out=e_hold)

@@ -122,6 +122,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
     shear_travel = np.zeros(shape)
     prev_sin = np.sin(phi0)
     load, pull, torque, loss, stick, contact_steps = (np.zeros(shape) for _ in range(6))
+    fx_prev = np.zeros(shape)
     damping_power = np.zeros(shape)
     history = law.history or law.shear
     for j in range(n):
@@ -145,9 +146,12 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
             stepping = inside & ~locked
             contact_steps += stepping
             stick += stepping & (np.abs(res.slip) <= 1e-12 * radius)
-        loss += np.where(locked, 0.0, res.e_held - res.e_new)
+        # friction work along the path, trapezoid in the slip move (2nd order in the grid;
+        # the return map's own catch-up loss, e_held - e_new, is only 1st order)
+        loss += np.where(locked, 0.0, -0.5 * (fx_prev + res.fx) * res.slip)
         leaving = inside & (pen <= 0.0) & (j > 0)
         loss += np.where(locked | ~leaving, 0.0, res.e_new)  # what stays stored at exit is lost
+        fx_prev = res.fx.copy()
         fx = np.where(leaving & ~locked, 0.0, res.fx)
         fz = np.where(leaving & ~locked, 0.0, res.fz)
         anchor = res.anchor
