@@ -1,0 +1,157 @@
+"""The ``tire-terrain`` command: thin dispatch to the model, ROS and tool layers.
+
+Layers are imported only by the subcommand that needs them, so the model and
+the tools run without ROS installed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from typing import Sequence
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
+
+
+def _params(args: argparse.Namespace):
+    from .model.config import load_tire_params
+
+    return load_tire_params(args.config, getattr(args, "wheel", None))
+
+
+def _print(rows: object, as_json: bool) -> None:
+    from .tools.analysis import format_rows
+
+    print(json.dumps(rows, indent=2) if as_json else format_rows(rows))  # type: ignore[arg-type]
+
+
+def _load_deflection(args: argparse.Namespace) -> int:
+    from .tools.analysis import load_deflection_table
+
+    _print(load_deflection_table(_params(args), args.deflection), args.json)
+    return 0
+
+
+def _steady(args: argparse.Namespace) -> int:
+    from .tools.analysis import steady_table
+
+    _print(steady_table(_params(args), args.deflection, args.slip, args.spin_rate), args.json)
+    return 0
+
+
+def _plot_steady(args: argparse.Namespace) -> int:
+    from .tools.plots import steady_maps
+
+    for path in steady_maps(_params(args), args.out):
+        print(path)
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    if args.node:
+        from .ros.bench_node import main as bench_node
+
+        return bench_node(args.config, duration_s=args.duration, as_json=args.json)
+    from .tools.bench import main
+
+    return main(_params(args), as_json=args.json)
+
+
+def _convergence(args: argparse.Namespace) -> int:
+    from .tools.convergence import main
+
+    return main(_params(args), as_json=args.json)
+
+
+def default_config() -> str:
+    """The bundled default parameter file (installed share/ or the source tree)."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / "config" / "tractor_rear_loam.yaml",
+                      Path(sys.prefix) / "share" / "tire_terrain_ros" / "config" / "tractor_rear_loam.yaml"):
+        if candidate.exists():
+            return str(candidate)
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return str(Path(get_package_share_directory("tire_terrain_ros")) / "config" / "tractor_rear_loam.yaml")
+    except Exception:  # noqa: BLE001 - no ROS index either: say where we looked
+        raise SystemExit("tire-terrain: cannot find the bundled config/tractor_rear_loam.yaml; pass --config")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tire-terrain", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def model_command(name: str, help_: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_)
+        p.add_argument("--config", default=None, help="ROS 2 parameter file (default: the bundled tractor tyre)")
+        p.add_argument("--wheel", default=None, help="wheel name in the file (default: the first)")
+        p.add_argument("--json", action="store_true", help="JSON on stdout")
+        return p
+
+    p = model_command("load-deflection", "normal load and spoke phases of a wheel lowered without rotation")
+    p.add_argument("--deflection", type=_floats, required=True, help="deflections [m], comma-separated")
+    p.set_defaults(func=_load_deflection)
+    p = model_command("steady", "steady rolling: W, NP, GT, GTR, NPR and stick share per slip")
+    p.add_argument("--deflection", type=float, required=True, help="deflection [m]")
+    p.add_argument("--slip", type=_floats, required=True, help="slip ratios s = 1 - U/(R omega), comma-separated")
+    p.add_argument("--spin-rate", type=float, default=1.0, help="spin rate [rad/s] (matters with damping)")
+    p.set_defaults(func=_steady)
+    p = model_command("plot-steady", "PNG maps of GTR, NPR, W, stick share over (deflection, slip)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_plot_steady)
+    p = model_command("bench", "speed of the model step (or of the node with --node)")
+    p.add_argument("--node", action="store_true", help="run the node with 4 wheels x 360 spokes at 1 kHz")
+    p.add_argument("--duration", type=float, default=60.0, help="node benchmark duration [s]")
+    p.set_defaults(func=_bench)
+    p = model_command("convergence", "dependence of the results on the spoke count and the input rate")
+    p.set_defaults(func=_convergence)
+    for module in _TOOL_MODULES:
+        __import__(module, fromlist=["register"]).register(sub)
+    return parser
+
+
+#: Modules that add their own subcommands with ``register(subparsers)``.
+_TOOL_MODULES: tuple[str, ...] = ()
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """Let ``--slip -0.2,0,0.1`` through: argparse would read '-0.2,0,0.1' as an option."""
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        if argv[i].startswith("--") and "=" not in argv[i] and i + 1 < len(argv) and re.match(r"^-[\d.]", argv[i + 1]):
+            out.append(f"{argv[i]}={argv[i + 1]}")
+            i += 2
+        else:
+            out.append(argv[i])
+            i += 1
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "node":  # ROS arguments pass through untouched
+        from .ros.node import main as node_main
+
+        return int(node_main(argv[1:]) or 0)
+    args = build_parser().parse_args(_join_negative_values(argv))
+    if getattr(args, "config", "unset") is None:
+        args.config = default_config()
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, OSError) as exc:
+        print(f"tire-terrain {args.command}: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
