@@ -1,0 +1,374 @@
+"""Containers for measured data, and the reader for a user's load-deflection CSV.
+
+All columns are float numpy arrays in SI units (names end in the unit), read
+only, one entry per measurement. ``group`` labels the measurements that belong
+together (a test day, a trial, a mobility number) so fits can weight or split
+by it. CSV files are read with the ``csv`` module; failures raise
+:class:`DataError` naming the file, line, column and value.
+"""
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass, field, fields, replace
+from os import PathLike
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from .errors import DataError
+
+#: Deflection units accepted by :func:`read_load_deflection_csv` [m per unit].
+DEFLECTION_UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "in": 0.0254}
+#: Load units accepted by :func:`read_load_deflection_csv` [N per unit].
+LOAD_UNITS_N: dict[str, float] = {"n": 1.0, "kn": 1e3, "lbf": 4.4482216152605}
+#: Largest tyre deflection taken as plausible; more suggests mm read as m.
+MAX_PLAUSIBLE_DEFLECTION_M = 1.0
+#: Fewest rows a load-deflection curve may have.
+MIN_ROWS = 3
+
+_UNITS = {
+    "slip_ratio": "1",
+    "load_n": "N",
+    "tractive_force_n": "N",
+    "sinkage_m": "m",
+    "gross_thrust_ratio": "1",
+    "net_pull_ratio": "1",
+    "deflection_m": "m",
+    "time_s": "s",
+}
+
+PathArg = str | PathLike[str]
+
+
+def _column(name: str, values: Any, n: int | None) -> np.ndarray:
+    """Return ``values`` as a read-only 1-D float array of length ``n``."""
+    arr = np.array(values, dtype=float)
+    if arr.ndim != 1:
+        raise DataError(f"must be 1-D, got shape {arr.shape}", column=name)
+    if n is not None and arr.shape[0] != n:
+        raise DataError(f"has {arr.shape[0]} entries, expected {n}", column=name)
+    arr.setflags(write=False)
+    return arr
+
+
+def _groups(group: Any, n: int) -> np.ndarray:
+    """Return the group labels as a read-only string array of length ``n``."""
+    arr = np.array([group] * n if isinstance(group, str) else group, dtype=str)
+    if arr.shape != (n,):
+        raise DataError(f"has shape {arr.shape}, expected ({n},)", column="group")
+    arr.setflags(write=False)
+    return arr
+
+
+def _mask(mask: Any, n: int) -> np.ndarray:
+    """Return a boolean mask or an index array, checked against length ``n``."""
+    sel = np.asarray(mask)
+    if sel.dtype == bool and sel.shape != (n,):
+        raise DataError(f"mask has shape {sel.shape}, expected ({n},)", argument="mask")
+    return sel
+
+
+class _Table:
+    """Shared behaviour: length, column look-up and row selection."""
+
+    _required: tuple[str, ...] = ()
+    _optional: tuple[str, ...] = ()
+
+    def __len__(self) -> int:
+        return int(getattr(self, self._required[0]).shape[0])
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Return a column by name, from the fields or from ``extra``."""
+        if name in self._required + self._optional + ("group",):
+            value = getattr(self, name)
+            if value is not None:
+                return value
+        extra = getattr(self, "extra", {})
+        if name in extra:
+            return extra[name]
+        raise KeyError(f"no column {name!r}; available: {', '.join(self.column_names())}")
+
+    def column_names(self) -> list[str]:
+        """Names of the columns present, fields first, then ``extra``."""
+        names = [n for n in self._required + self._optional if getattr(self, n) is not None]
+        return names + list(getattr(self, "extra", {}))
+
+    def _finish(self) -> None:
+        n = int(np.asarray(getattr(self, self._required[0])).shape[0])
+        for name in self._required:
+            object.__setattr__(self, name, _column(name, getattr(self, name), n))
+        for name in self._optional:
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, _column(name, getattr(self, name), n))
+        object.__setattr__(self, "group", _groups(getattr(self, "group"), n))
+        if hasattr(self, "extra"):
+            extra = {}
+            for key, values in self.extra.items():
+                arr = np.array(values)
+                if arr.shape != (n,):
+                    raise DataError(f"has shape {arr.shape}, expected ({n},)", column=key)
+                arr.setflags(write=False)
+                extra[key] = arr
+            object.__setattr__(self, "extra", extra)
+        present = {k: v for k, v in _UNITS.items() if k in self.column_names()}
+        object.__setattr__(self, "units", {**present, **dict(self.units)})
+
+    def subset(self, mask: Any):
+        """Return the rows selected by a boolean mask or an index array."""
+        sel = _mask(mask, len(self))
+        changes: dict[str, Any] = {"group": self.group[sel]}
+        for f in fields(self):  # type: ignore[arg-type]
+            value = getattr(self, f.name)
+            if f.name in self._required or (f.name in self._optional and value is not None):
+                changes[f.name] = value[sel]
+        if hasattr(self, "extra"):
+            changes["extra"] = {k: v[sel] for k, v in self.extra.items()}
+        return replace(self, **changes)  # type: ignore[type-var]
+
+
+@dataclass(frozen=True, eq=False)
+class SteadyTable(_Table):
+    """Steady-state wheel measurements, one row per operating point.
+
+    Attributes:
+        slip_ratio: longitudinal slip ratio s (+ driving) [-].
+        load_n: vertical load on the wheel [N].
+        tractive_force_n: net pull, terrain on wheel along the heading [N].
+        group: label per row (test day, mobility number, ...).
+        source: where the data came from (file path or generator).
+        units: unit per column name; filled in for the standard columns.
+        sinkage_m: sinkage of the wheel bottom, + down [m], if known.
+        gross_thrust_ratio: gross thrust / load [-], if known.
+        net_pull_ratio: net pull / load [-], if known.
+        deflection_m: tyre deflection [m], if known.
+        extra: further per-row columns by name (side force, spreads, ...).
+        meta: per-table facts (wheel geometry, caveats).
+    """
+
+    slip_ratio: np.ndarray
+    load_n: np.ndarray
+    tractive_force_n: np.ndarray
+    group: np.ndarray | str
+    source: str
+    units: Mapping[str, str] = field(default_factory=dict)
+    sinkage_m: np.ndarray | None = None
+    gross_thrust_ratio: np.ndarray | None = None
+    net_pull_ratio: np.ndarray | None = None
+    deflection_m: np.ndarray | None = None
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    _required = ("slip_ratio", "load_n", "tractive_force_n")
+    _optional = ("sinkage_m", "gross_thrust_ratio", "net_pull_ratio", "deflection_m")
+
+    def __post_init__(self) -> None:
+        self._finish()
+
+    def subset(self, mask: Any) -> SteadyTable:
+        """Return the rows selected by a boolean mask or an index array."""
+        return super().subset(mask)
+
+
+@dataclass(frozen=True, eq=False)
+class LoadDeflectionTable(_Table):
+    """Vertical load against deflection (or sinkage), one row per sample.
+
+    Attributes:
+        deflection_m: deflection or sinkage, + into the terrain/tyre [m].
+        load_n: vertical load [N].
+        group: label per row (trial id, file stem).
+        source: where the data came from.
+        units: unit per column name; filled in for the standard columns.
+        time_s: sample time [s], if known (separates loading and unloading).
+        meta: per-table facts (body, offsets, caveats).
+    """
+
+    deflection_m: np.ndarray
+    load_n: np.ndarray
+    group: np.ndarray | str = ""
+    source: str = ""
+    units: Mapping[str, str] = field(default_factory=dict)
+    time_s: np.ndarray | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    _required = ("deflection_m", "load_n")
+    _optional = ("time_s",)
+
+    def __post_init__(self) -> None:
+        self._finish()
+
+    def subset(self, mask: Any) -> LoadDeflectionTable:
+        """Return the rows selected by a boolean mask or an index array."""
+        return super().subset(mask)
+
+
+# --------------------------------------------------------------------- CSV
+
+
+@dataclass(frozen=True)
+class CsvRows:
+    """A CSV file read as text: header, and cells with their file line numbers."""
+
+    path: Path
+    header: list[str]
+    lines: list[int]
+    cells: list[list[str]]
+
+    def index(self, column: str) -> int:
+        """Position of ``column``; DataError listing the columns if absent."""
+        try:
+            return self.header.index(column)
+        except ValueError:
+            raise DataError(
+                f"no such column; available: {', '.join(self.header)}",
+                path=self.path,
+                column=column,
+            ) from None
+
+    def require(self, columns: Sequence[str]) -> None:
+        """Raise DataError for the first of ``columns`` the file lacks."""
+        missing = [c for c in columns if c not in self.header]
+        if missing:
+            more = f" (also missing: {', '.join(missing[1:])})" if missing[1:] else ""
+            raise DataError(
+                f"required column absent{more}; available: {', '.join(self.header)}",
+                path=self.path,
+                column=missing[0],
+            )
+
+    def text(self, column: str) -> np.ndarray:
+        """Column as stripped strings ('' where the row is short)."""
+        j = self.index(column)
+        return np.array([row[j].strip() if j < len(row) else "" for row in self.cells], dtype=str)
+
+    def floats(self, column: str, *, allow_empty: bool = False) -> np.ndarray:
+        """Column as floats; empty cells become NaN only if ``allow_empty``."""
+        j = self.index(column)
+        out = np.empty(len(self.cells))
+        for k, (line, row) in enumerate(zip(self.lines, self.cells)):
+            cell = row[j].strip() if j < len(row) else ""
+            if cell == "" and allow_empty:
+                out[k] = math.nan
+                continue
+            try:
+                value = float(cell)
+            except ValueError:
+                reason = "empty cell" if cell == "" else "not a number"
+                raise DataError(reason, path=self.path, line=line, column=column, value=cell) from None
+            if not math.isfinite(value):
+                raise DataError("not a finite number", path=self.path, line=line, column=column, value=cell)
+            out[k] = value
+        return out
+
+
+def read_csv_rows(path: PathArg) -> CsvRows:
+    """Read a CSV file with a header row; blank rows are skipped.
+
+    Raises:
+        DataError: the file is missing, unreadable or has no header.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise DataError("file not found" if not p.exists() else "not a file", path=p)
+    try:
+        with p.open(newline="", encoding="utf-8-sig") as fh:
+            reader = csv.reader(fh)
+            header: list[str] | None = None
+            lines: list[int] = []
+            cells: list[list[str]] = []
+            for row in reader:
+                if not any(c.strip() for c in row):
+                    continue
+                if header is None:
+                    header = [c.strip() for c in row]
+                    continue
+                lines.append(reader.line_num)
+                cells.append(row)
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise DataError(f"cannot read: {exc}", path=p) from exc
+    if header is None:
+        raise DataError("empty file, no header row", path=p)
+    return CsvRows(p, header, lines, cells)
+
+
+def _unit_from_name(column: str, table: Mapping[str, float]) -> str | None:
+    """Unit named by the column's last ``_`` part (``deflection_mm`` -> mm)."""
+    suffix = column.rsplit("_", 1)[-1].lower() if "_" in column else ""
+    return suffix if suffix in table else None
+
+
+def _resolve_unit(
+    path: Path, column: str, unit: str | None, table: Mapping[str, float], argument: str, default: str
+) -> str:
+    """The unit to read ``column`` in: the argument, else the column name, else ``default``."""
+    named = _unit_from_name(column, table)
+    if unit is None:
+        return named or default
+    key = unit.strip().lower()
+    if key not in table:
+        raise DataError(f"unknown unit; use one of {', '.join(table)}", argument=argument, value=unit)
+    if named is not None and named != key:
+        raise DataError(
+            f"the column name says '{named}' but {argument}={unit!r}", path=path, column=column
+        )
+    return key
+
+
+def read_load_deflection_csv(
+    path: PathArg,
+    deflection_column: str = "deflection_m",
+    load_column: str = "load_n",
+    deflection_unit: str | None = None,
+    load_unit: str | None = None,
+) -> LoadDeflectionTable:
+    """Read a tyre load-deflection curve from a CSV file with a header row.
+
+    The unit of each column is the argument if given, else the one its name
+    ends in (``deflection_mm``, ``load_kN``), else m and N. Deflections are
+    m, mm or in; loads N, kN or lbf (case-insensitive). Values are returned
+    in m and N, grouped under the file stem.
+
+    Args:
+        path: the CSV file.
+        deflection_column: header of the deflection column.
+        load_column: header of the load column.
+        deflection_unit: unit of the deflection column, or None.
+        load_unit: unit of the load column, or None.
+
+    Raises:
+        DataError: missing file or column (the columns present are listed),
+            an empty, non-numeric or non-finite cell (with its line), a
+            negative deflection, an unknown or contradicting unit, fewer
+            than 3 rows, or deflections over 1 m (likely mm read as m).
+    """
+    rows = read_csv_rows(path)
+    d_unit = _resolve_unit(rows.path, deflection_column, deflection_unit, DEFLECTION_UNITS_M,
+                           "deflection_unit", "m")
+    l_unit = _resolve_unit(rows.path, load_column, load_unit, LOAD_UNITS_N, "load_unit", "n")
+    rows.require([deflection_column, load_column])
+    deflection = rows.floats(deflection_column)
+    load = rows.floats(load_column)
+    negative = np.flatnonzero(deflection < 0.0)
+    if negative.size:
+        k = int(negative[0])
+        raise DataError("negative deflection", path=rows.path, line=rows.lines[k],
+                        column=deflection_column, value=float(deflection[k]))
+    if len(rows.cells) < MIN_ROWS:
+        raise DataError(f"{len(rows.cells)} data rows; a curve needs at least {MIN_ROWS}", path=rows.path)
+    deflection_m = deflection * DEFLECTION_UNITS_M[d_unit]
+    k = int(np.argmax(deflection_m))
+    if deflection_m[k] > MAX_PLAUSIBLE_DEFLECTION_M:
+        raise DataError(
+            f"read as '{d_unit}' this is a {deflection_m[k]:g} m deflection, implausible for a tyre; "
+            f"if the column is in millimetres pass deflection_unit='mm' or name it '..._mm'",
+            path=rows.path, line=rows.lines[k], column=deflection_column, value=float(deflection[k]),
+        )
+    return LoadDeflectionTable(
+        deflection_m=deflection_m,
+        load_n=load * LOAD_UNITS_N[l_unit],
+        group=rows.path.stem,
+        source=str(rows.path),
+        meta={"deflection_unit_in_file": d_unit, "load_unit_in_file": l_unit},
+    )
