@@ -9,8 +9,8 @@ All default to off, which is exactly the model of MODEL.md.
 - ``plastic_ratio`` rho in [0, 1): terrain that does not recover; unloading from
   the deepest penetration leaves a permanent set rho x pi_max (compaction, rut).
 - ``slip_sinkage``: terrain dug away per metre of anchor slip (slip-sinkage) [m/m].
-- ``bulldozing_n_m2``: soil pushed ahead of the wheel, a resisting force
-  c_b x deflection² against the direction of travel [N/m²].
+- ``bulldozing_n_m2``: soil pushed ahead of the wheel, a motion resistance
+  c_b x deflection² on the hub against the direction of travel [N/m²].
 - ``shear_length_m`` K: Janosi–Hanamoto; the friction limit builds up as
   mu (1 - exp(-j/K)) with the tip's shear travel j since contact onset [m] (0 = Coulomb).
 - ``rate_friction``: slip-rate dependent friction, mu (1 + c ln(1 + |v|/v_ref))

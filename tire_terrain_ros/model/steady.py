@@ -43,7 +43,11 @@ class SteadyRolling:
     """Steady rolling at (deflection, slip); every field broadcast to one shape.
 
     Signs: net pull > 0 pulls the wheel forward (+x); gross thrust > 0 when the
-    axle drives (driving torque / R); dissipation is the power lost in the patch.
+    axle drives (driving torque / R). ``dissipation_w`` is the power lost to
+    friction, at exit, in damping and bulldozing; it equals ``input_power_w`` for
+    the base model. With effects that deform the terrain for good (plastic set,
+    slip excavation) or a non-linear terrain spring, the difference is the work
+    those effects take.
     """
 
     deflection_m: Array
@@ -174,8 +178,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
         torque += w_j * tau
     speed = radius * omega * np.where(locked, 1.0, travel)  # U [m/s]
     push = np.broadcast_to(law.bulldozing_n_m2, shape) * delta * delta
-    pull = pull - push
-    torque = torque + eta * push
+    pull = pull - push  # bulldozing: a motion resistance on the hub, no moment
     gross = -torque / radius
     spin = np.where(locked, 0.0, omega)
     # per pass the patch loses `loss` per radian of spokes; spokes pass at omega rad/s

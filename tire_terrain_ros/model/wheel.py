@@ -306,7 +306,8 @@ class _Window:
         return self.cos, self.sin, self.pen  # type: ignore[return-value]
 
     def _effective(self, geo: Array) -> Array:
-        return np.where(self.contact, self.law.effective_penetration(geo, self.pen_max, self.slip_travel), geo)
+        """Penetration the springs see; a spoke over its own rut (pen_max > 0) sees the rut."""
+        return np.where(self.pen_max > 0.0, self.law.effective_penetration(geo, self.pen_max, self.slip_travel), geo)
 
     def substep(self, kin: Array, increment: Array, dt: float, last: bool = True) -> None:
         law = self.law
@@ -331,8 +332,7 @@ class _Window:
                 anchor[onset] = (np.broadcast_to(radius, pen.shape)[onset] * sin_at
                                  - (1.0 - f) * np.broadcast_to(dx_hub, pen.shape)[onset])
                 if self.history:
-                    for arr in (self.pen_max, self.slip_travel, self.shear_travel):
-                        arr[onset] = 0.0
+                    self.shear_travel[onset] = 0.0
             leaving = was & changed
             if leaving.any():
                 self._leave(leaving, cos_phi, sin_phi, pen, anchor, dx_hub)
@@ -347,10 +347,11 @@ class _Window:
         res = law.resolve(cos_phi, sin_phi, pen, anchor, contact, mu, out=buf)
         np.multiply(self.energy, was & contact, out=buf[5])
         w = self.w
-        if self.history:
+        if self.history:  # the rut stays under a spoke until its tip is above the surface
             geo = radius * cos_phi - kin[1][:, None]
-            self.pen_max = np.where(contact, np.maximum(self.pen_max, geo), 0.0)
-            self.slip_travel = (self.slip_travel + np.abs(res.slip)) * contact
+            over = geo > 0.0
+            self.pen_max = np.where(over, np.where(contact, np.maximum(self.pen_max, geo), self.pen_max), 0.0)
+            self.slip_travel = np.where(over, self.slip_travel + np.abs(res.slip) * contact, 0.0)
             self.shear_travel = self.shear_travel * contact
         if last:
             tol = 1e-12 * w._radius_w.max()
@@ -408,11 +409,10 @@ class _Window:
         w.stored_energy_j[:] = sums[3]
         self.total_fx, self.total_fz = buf[0], buf[1]
         if np.any(law.bulldozing_n_m2):
-            # soil pushed ahead of the patch: against the travel, at the surface ahead
+            # soil pushed ahead of the wheel: a motion resistance against the travel, on the hub
             depth = np.maximum(w._radius_w - kin[1], 0.0)
             push = -np.asarray(law.bulldozing_n_m2).reshape(-1) * depth * depth * np.sign(kin[2])
             w.force_x_n += push
-            w.torque_y_nm += -kin[1] * push
             power = -push * kin[2] * dt
             w.damping_dissipation_j += power
             w.work_in_j += power
