@@ -1,0 +1,1 @@
+"""ROS 2 layer: node, message conversion, MCAP recording and replay."""
