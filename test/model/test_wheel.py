@@ -248,3 +248,24 @@ def test_per_wheel_parameters_and_set_params_keep_state():
     with pytest.raises(ValueError, match="spoke count"):
         w.set_params([tractor(spokes=90), tractor(spokes=90)])
     assert w.params[0].mu == 0.6
+
+
+def test_spoke_points_place_t_between_c_and_p():
+    """T lies on the terrain spring from C: K_f (T - C) = K_w (P - T) = -F (eq. 3.7)."""
+    p = tractor()
+    w = SpokeWheels(p, 1)
+    lower(w, 0.03)
+    roll(w, 0.03, 0.2, 2.0, 0.3, 1e-3)
+    pts = w.spoke_points()
+    inside = w.phase[0] != Phase.FREE
+    f = w.spoke_force_n[0][inside]
+    scale = 360 / (2 * np.pi)
+    t, c, tip = pts["junction"][0][inside], pts["anchor"][0][inside], pts["tip"][0][inside]
+    np.testing.assert_allclose((t - c) * np.array([p.k_f_par, p.k_f_perp]) / scale, -f, rtol=1e-9, atol=1e-9)
+    phi = w.spoke_angle_rad[0][inside]
+    t1 = np.stack([-np.cos(phi), -np.sin(phi)], -1)
+    t2 = np.stack([np.sin(phi), -np.cos(phi)], -1)
+    d = tip - t
+    k_w_d = (p.k_w_par * np.sum(t1 * d, -1)[:, None] * t1 + p.k_w_perp * np.sum(t2 * d, -1)[:, None] * t2) / scale
+    np.testing.assert_allclose(k_w_d, -f, rtol=1e-8, atol=1e-8)
+    assert np.all(c[:, 1] == -w.kinematics[1, 0]) and np.all(np.isnan(pts["anchor"][0][~inside]))

@@ -190,6 +190,23 @@ class SpokeWheels:
         phi = 2.0 * np.pi * np.arange(self.n_spokes)[None, :] / self.n_spokes - self._kin[4][:, None]
         return np.angle(np.exp(1j * phi))
 
+    def spoke_points(self) -> dict[str, Array]:
+        """(N, M, 2) points of every spoke relative to the hub, (x, z) [m]: the tip P,
+        the terrain anchor C and the spring junction T = C - S_f F (NaN where free)."""
+        phi = self.spoke_angle_rad
+        r = self._radius_w[:, None]
+        eta = self._kin[1][:, None]
+        free = self.phase == Phase.FREE
+        tip = np.stack([r * np.sin(phi), -r * np.cos(phi)], axis=-1)
+        anchor = np.stack([self.anchor_x_m, np.broadcast_to(-eta, free.shape)], axis=-1)
+        force = self.spoke_force_n
+        compliance = np.stack([np.broadcast_to(self.law.sf_par, free.shape),
+                               np.broadcast_to(self.law.sf_perp, free.shape)], axis=-1)
+        junction = anchor - compliance * force
+        for arr in (anchor, junction):
+            arr[free] = np.nan
+        return {"tip": tip, "anchor": anchor, "junction": junction}
+
     @property
     def kinematics(self) -> Array:
         """(6, N) the last kinematics, rows as :data:`KINEMATIC_FIELDS`."""

@@ -42,7 +42,7 @@ def run(params: TireParams, deflection_ratio: float = 0.06, slip: float = 0.1, s
     ref = np.array([cont.load_n, cont.net_pull_n, cont.gross_thrust_n])
     rows = []
     for m in (45, 90, 180, 360, 720):
-        mean = _rolled_means(params.replace(spokes=m), delta, slip, spin_rate, 1000.0)
+        mean = _rolled_means(params.replace(spokes=m), delta, slip, spin_rate, 10000.0)  # dt error below the M error
         err = np.abs(mean - ref) / ref[0]
         rows.append({"spokes": m, "load_rel_err": float(err[0]), "net_pull_rel_err": float(err[1]),
                      "gross_thrust_rel_err": float(err[2])})
