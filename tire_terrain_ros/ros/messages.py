@@ -1,0 +1,211 @@
+"""Conversions between ROS messages and the numbers and arrays of the spoke model.
+
+Inputs are checked here: a message the model cannot use raises :class:`InputError`
+carrying the reason it is counted under, so the node drops it and keeps its held
+input. Outputs follow REP 103 in a non-spinning hub frame (x forward, z up).
+"""
+from __future__ import annotations
+
+import array
+import math
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Point, PoseStamped, TwistStamped, WrenchStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+from std_msgs.msg import ColorRGBA, MultiArrayDimension, UInt8MultiArray
+from visualization_msgs.msg import Marker
+
+from ..model import Phase
+
+#: Reasons an input message is dropped, as counted in the diagnostics.
+DROP_REASONS = ("non_finite", "stamp_backwards", "unknown_joint", "malformed")
+
+#: Marker colours (r, g, b) per phase code: free grey, stick green, forward slip red, backward slip blue.
+PHASE_RGB = {Phase.FREE: (0.6, 0.6, 0.6), Phase.STICK: (0.1, 0.8, 0.1),
+             Phase.FORWARD_SLIP: (0.9, 0.2, 0.1), Phase.BACKWARD_SLIP: (0.1, 0.3, 0.9)}
+
+#: Diagnostic levels by name.
+OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
+
+_NS = 1_000_000_000
+
+
+class InputError(ValueError):
+    """An input message is unusable; ``reason`` is one of :data:`DROP_REASONS`."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(f"{reason}: {detail}")
+        self.reason = reason
+        self.detail = detail
+
+
+def type_name(msg_class: type) -> str:
+    """Full ROS type name of a message class, e.g. ``geometry_msgs/msg/WrenchStamped``."""
+    package = msg_class.__module__.split(".")[0]
+    return f"{package}/msg/{msg_class.__name__}"
+
+
+def stamp_ns(stamp: Time) -> int:
+    """A ``builtin_interfaces/Time`` as integer nanoseconds."""
+    return int(stamp.sec) * _NS + int(stamp.nanosec)
+
+
+def to_stamp(ns: int) -> Time:
+    """Integer nanoseconds as a ``builtin_interfaces/Time``."""
+    sec, nanosec = divmod(int(ns), _NS)
+    return Time(sec=sec, nanosec=nanosec)
+
+
+def _finite(detail: str, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise InputError("non_finite", f"{detail} = {values}")
+
+
+# -- inputs ---------------------------------------------------------------------------
+
+
+def twist_velocity(msg: TwistStamped) -> tuple[float, float]:
+    """Hub velocity (vx_m_s, vz_m_s) in the non-spinning hub frame.
+
+    Raises:
+        InputError: ``non_finite`` if either component is NaN or infinite.
+    """
+    vx, vz = float(msg.twist.linear.x), float(msg.twist.linear.z)
+    _finite("twist.linear (x, z)", vx, vz)
+    return vx, vz
+
+
+def hub_position(msg: Odometry | PoseStamped) -> tuple[float, float]:
+    """Hub (x_m, height_m): position.x along the terrain, position.z above its surface.
+
+    Raises:
+        InputError: ``non_finite`` if either component is NaN or infinite.
+    """
+    pose = msg.pose.pose if isinstance(msg, Odometry) else msg.pose
+    x, z = float(pose.position.x), float(pose.position.z)
+    _finite("pose.position (x, z)", x, z)
+    return x, z
+
+
+def joint_entries(msg: JointState, joints: Sequence[str]) -> dict[str, tuple[float, float] | InputError]:
+    """Spin angle and rate (about +y) of each configured joint the message names.
+
+    Returns:
+        Joint name to (position_rad, velocity_rad_s), or to the :class:`InputError`
+        of that joint (``non_finite``, or ``malformed`` when it lacks a velocity).
+
+    Raises:
+        InputError: ``malformed`` if the array lengths disagree with the names,
+            ``unknown_joint`` if none of ``joints`` is in the message.
+    """
+    names = list(msg.name)
+    position, velocity = msg.position, msg.velocity
+    if len(position) != len(names) or len(velocity) not in (0, len(names)):
+        raise InputError("malformed", f"{len(names)} names, {len(position)} positions, "
+                                      f"{len(velocity)} velocities")
+    index = {name: i for i, name in enumerate(names)}
+    found = [j for j in joints if j in index]
+    if not found:
+        raise InputError("unknown_joint", f"none of {list(joints)} in {names[:8]}")
+    out: dict[str, tuple[float, float] | InputError] = {}
+    for joint in found:
+        i = index[joint]
+        if not len(velocity):
+            out[joint] = InputError("malformed", f"{joint}: no velocity")
+            continue
+        pos, vel = float(position[i]), float(velocity[i])
+        try:
+            _finite(f"{joint} (position, velocity)", pos, vel)
+        except InputError as exc:
+            out[joint] = exc
+            continue
+        out[joint] = (pos, vel)
+    return out
+
+
+# -- outputs --------------------------------------------------------------------------
+
+
+def wrench(stamp: int, frame_id: str, force_x_n: float, force_z_n: float, torque_y_nm: float) -> WrenchStamped:
+    """Terrain-on-wheel wrench at the wheel centre, non-spinning hub frame (REP 103)."""
+    msg = WrenchStamped()
+    msg.header.stamp = to_stamp(stamp)
+    msg.header.frame_id = frame_id
+    msg.wrench.force.x = float(force_x_n)
+    msg.wrench.force.z = float(force_z_n)
+    msg.wrench.torque.y = float(torque_y_nm)
+    return msg
+
+
+def phases(codes: np.ndarray) -> UInt8MultiArray:
+    """Per-spoke phase codes (0 free, 1 stick, 2 forward slip, 3 backward slip).
+
+    Spoke i sits at 2 pi i / M minus the spin angle; the layout has one dimension
+    labelled ``spoke`` of size and stride M.
+    """
+    data = np.ascontiguousarray(codes, dtype=np.uint8)
+    msg = UInt8MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label="spoke", size=data.size, stride=data.size)]
+    msg.data = array.array("B", data.tobytes())
+    return msg
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):.6g}"
+    return str(value)
+
+
+def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
+                      values: Mapping[str, Any]) -> DiagnosticStatus:
+    """One status with its values as key/value text (floats to 6 significant digits)."""
+    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
+                            values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+
+
+def diagnostic_array(stamp: int, statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:
+    """The statuses under one header stamp."""
+    msg = DiagnosticArray(status=list(statuses))
+    msg.header.stamp = to_stamp(stamp)
+    return msg
+
+
+def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:
+    """The key/value pairs of a status as a dict."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def spoke_marker(stamp: int, frame_id: str, ns: str, marker_id: int, angles_rad: np.ndarray,
+                 codes: np.ndarray, radius_m: float, height_m: float) -> Marker:
+    """Spokes as a LINE_LIST in the hub frame, one colour per phase.
+
+    A spoke at angle phi (from the downward vertical, positive forward) runs from the
+    centre towards (R sin phi, 0, -R cos phi); spokes reaching below the undisturbed
+    surface (at z = -height) end on it, which shows the contact patch.
+    """
+    marker = Marker(type=Marker.LINE_LIST, action=Marker.ADD, ns=ns, id=marker_id)
+    marker.header.stamp = to_stamp(stamp)
+    marker.header.frame_id = frame_id
+    marker.pose.orientation.w = 1.0
+    marker.scale.x = max(radius_m * 0.005, 1e-4)
+    sin, cos = np.sin(angles_rad), np.cos(angles_rad)
+    length = np.full(angles_rad.shape, float(radius_m))
+    below = radius_m * cos > height_m
+    length[below] = max(height_m, 0.0) / cos[below]
+    colours = {code: ColorRGBA(r=r, g=g, b=b, a=1.0) for code, (r, g, b) in PHASE_RGB.items()}
+    origin = Point()
+    points: list[Point] = []
+    rgba: list[ColorRGBA] = []
+    for s, c, length_m, code in zip(sin, cos, length, codes):
+        points += [origin, Point(x=float(length_m * s), y=0.0, z=float(-length_m * c))]
+        colour = colours.get(int(code), colours[Phase.FREE])
+        rgba += [colour, colour]
+    marker.points = points
+    marker.colors = rgba
+    return marker
