@@ -9,8 +9,10 @@ it publishes the terrain-on-wheel wrench, the per-spoke phases and ``/diagnostic
 Timing: the model advances in fixed steps dt = 1/rate_hz on the node's clock (sim
 time with ``use_sim_time``). Step k falls at start + k dt; a timer runs every step
 that is due, at most :data:`MAX_CATCH_UP` per callback (the rest are skipped and
-counted). A step run when the next one was already due, or taking longer than dt of
-wall time, is an overrun. Outputs are stamped with their step's time.
+counted). A step that misses its deadline (on the system clock: finished later than
+one period after its due time; on either clock: took longer than dt of wall time) is
+an overrun; a step run late because the timer fired late, but within its deadline,
+is counted as a catch-up step. Outputs are stamped with their step's time.
 
 Inputs: the latest valid message of each input is held. Between messages the
 positions advance with the held rates from the time the message was received (spin
@@ -149,6 +151,7 @@ class _Schedule:
     def __init__(self, rate_hz: float) -> None:
         self.dt_s = 1.0 / rate_hz
         self._period_ns = Fraction(_NS) / Fraction(rate_hz)
+        self.dt_ns = round(self._period_ns)
         self.start_ns: int | None = None
         self.index = 0  # last step run or skipped
         self._done = 0  # last step run
@@ -180,6 +183,7 @@ class _Stats:
     steps: int = 0
     skipped_steps: int = 0
     overruns: int = 0
+    catch_up_steps: int = 0
     model_errors: int = 0
     clock_jumps_back: int = 0
     published_steps: int = 0
@@ -370,15 +374,19 @@ class TireTerrainNode(Node):
         if due > run:
             schedule.skip(due - run)
             stats.skipped_steps += due - run
+        deadline_check = not self._sim_time()  # sim time jumps with /clock: only the compute budget counts
         for i in range(run):
             began = time.perf_counter()
-            self._step()
+            due_ns = self._step()
             wall = time.perf_counter() - began
             stats.steps += 1
             stats.step_time_sum_s += wall
             stats.step_time_max_s = max(stats.step_time_max_s, wall)
-            if i < run - 1 or wall > schedule.dt_s:
+            late = deadline_check and self._now_ns() > due_ns + schedule.dt_ns
+            if wall > schedule.dt_s or late:
                 stats.overruns += 1
+            elif i < run - 1:
+                stats.catch_up_steps += 1
 
     def _reset_models(self, now: int) -> None:
         for group in self._groups:
@@ -388,7 +396,8 @@ class TireTerrainNode(Node):
             for wheel, column in zip(group.wheels, kin.T):
                 wheel.commit(tuple(float(v) for v in column))
 
-    def _step(self) -> None:
+    def _step(self) -> int:
+        """Run one model step of every wheel group; returns the step's due time [ns]."""
         k, t_ns, dt = self._schedule.advance()
         for group in self._groups:
             kins = [w.kinematics(t_ns, dt) for w in group.wheels]
@@ -402,6 +411,7 @@ class TireTerrainNode(Node):
                 wheel.commit(kin)
         if k % self._cfg.publish_divisor == 0:
             self._publish_step(t_ns)
+        return t_ns
 
     def _publish_step(self, t_ns: int) -> None:
         for group in self._groups:
@@ -486,6 +496,7 @@ class TireTerrainNode(Node):
         values: dict[str, Any] = {
             "rate_hz": self._cfg.rate_hz, "clock": "sim" if self._sim_time() else "system",
             "steps": stats.steps, "skipped_steps": stats.skipped_steps, "overruns": stats.overruns,
+            "catch_up_steps": stats.catch_up_steps,
             "step_time_mean_us": 1e6 * stats.step_time_sum_s / stats.steps if stats.steps else 0.0,
             "step_time_max_us": 1e6 * stats.step_time_max_s,
             "schedule_start_ns": schedule.start_ns if started else "none",
