@@ -1,0 +1,96 @@
+"""The ``fit`` subcommand of ``tire-terrain``.
+
+    tire-terrain fit DATA --variant VARIANT [--free NAME,NAME,...] [--holdout SPEC]
+                     [--kfold K] [--starts N] [--base-config FILE] --out fitted.yaml
+                     [--report DIR] [--json]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Sequence
+
+from ...model import VARIANTS, ParameterError
+from ...model.config import ConfigError, read_params_file, tire_values, wheel_names
+from ..data.errors import DataError
+from .output import write_params_file
+from .problem import FitError
+from .report import format_text, summary_dict, write_report
+from .solve import fit
+
+DESCRIPTION = """\
+Fit the spoke model to measured data in one of the thesis' variants and write a ROS 2
+parameter file. DATA: 'cmu' (CMU smooth wheel, steady trials at slip angle 0, sinkage
+offset per test day), 'cmu:trial' (offset per trial), 'cmu-pressing' (its pressing
+tests), 'brixius:bias' / 'brixius:radial' (Brixius curves at Bn 20, 30, 45, 60; or
+'brixius:bias:20,40'), a CSV of load-deflection data, or several joined with '+'.
+Validation: --holdout fits on the other rows and predicts these; otherwise --kfold
+folds (default 3 over slip levels; 0 for none) estimate the prediction error."""
+
+HOLDOUT_HELP = ("rows to hold out: 'slip:-0.5,0.5' (within 0.01), 'slip:0.3..0.4', 'group:2020-12-07', "
+                "'bn:30', 'deflection:0.01..0.02'; join criteria with ';'")
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``fit`` subcommand to an argparse subparsers object."""
+    p = subparsers.add_parser("fit", help="fit the model to measured data (system identification)",
+                              description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("data", metavar="DATA", help="data specification (see above)")
+    p.add_argument("--variant", required=True, choices=list(VARIANTS), help="which side is rigid")
+    p.add_argument("--free", metavar="NAME,...", help="model parameters to fit (default: all of the variant)")
+    p.add_argument("--holdout", metavar="SPEC", help=HOLDOUT_HELP)
+    p.add_argument("--kfold", type=int, metavar="K", help="cross-validation folds without --holdout (default 3)")
+    p.add_argument("--fold-by", default="auto", choices=["auto", "slip", "group", "row"],
+                   help="what the folds split (default: slip levels)")
+    p.add_argument("--starts", type=int, default=8, metavar="N", help="multi-start count (default 8)")
+    p.add_argument("--base-config", metavar="FILE", help="params file: starting/fixed values, settings kept")
+    p.add_argument("--out", required=True, metavar="FILE", help="parameter file to write")
+    p.add_argument("--report", metavar="DIR", help="write report.txt, report.json and PNG plots here")
+    p.add_argument("--json", action="store_true", help="print the JSON summary instead of the text report")
+    p.add_argument("--n-points", type=int, default=151, help="contact-arc grid during the fit (default 151)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run a fit from parsed arguments; 0 on success, 2 on a data, usage or write error."""
+    try:
+        if args.starts < 1:
+            raise FitError(f"--starts must be >= 1 (got {args.starts})")
+        base = None
+        if args.base_config:
+            flat = read_params_file(args.base_config)
+            base = tire_values(flat, wheel_names(flat)[0])
+        result = fit(args.data, args.variant, args.free, holdout=args.holdout, kfold=args.kfold,
+                     fold_by=args.fold_by, starts=args.starts, base=base, n_points=args.n_points, seed=args.seed)
+        out = write_params_file(result, args.out, base_config=args.base_config)
+        written = write_report(result, args.report) if args.report else []
+    except (DataError, FitError, ConfigError, ParameterError) as exc:
+        print(f"tire-terrain fit: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tire-terrain fit: error: cannot write {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+    if args.json:
+        summary = summary_dict(result)
+        summary["output"] = str(out)
+        summary["report_files"] = [str(p) for p in written]
+        print(json.dumps(summary, indent=2, allow_nan=False))
+    else:
+        sys.stdout.write(format_text(result))
+        print(f"wrote {out}" + "".join(f", {p}" for p in written))
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Stand-alone entry: ``python -m tire_terrain_ros.tools.fit.cli fit ...``."""
+    parser = argparse.ArgumentParser(prog="tire-terrain")
+    register(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
