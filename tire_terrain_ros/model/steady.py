@@ -16,7 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .contact import effective_stiffness
+from .contact import effective_stiffness, slip_bounds
 from .law import SpokeLaw
 from .params import TireParams
 
@@ -193,16 +193,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
 def _bounds_of(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float
                ) -> tuple[Array, Array]:
     k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
-    return _bounds(k11, k12, k22, mu, law.radius * sin_phi, pen)
-
-
-def _bounds(k11: Array, k12: Array, k22: Array, mu: Array, tip_x: Array, pen: Array) -> tuple[Array, Array]:
-    slope_f = k11 + mu * k12
-    slope_b = k11 - mu * k12
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lo = np.where(slope_f > 0.0, tip_x - (mu * k22 + k12) * pen / slope_f, -np.inf)
-        hi = np.where(slope_b > 0.0, tip_x + (mu * k22 - k12) * pen / slope_b, np.inf)
-    return lo, hi
+    return slip_bounds(k11, k12, k22, mu, law.radius * sin_phi, pen)
 
 
 @dataclass(frozen=True)
@@ -242,7 +233,7 @@ def load_deflection(params: TireParams | Mapping[str, ArrayLike], deflection_m: 
     pen = np.maximum(r * cos_phi - eta[..., None], 0.0)
     k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, sw_par, sw_perp, sf_par, sf_perp)
     tip_x = r * sin_phi
-    lo, hi = _bounds(k11, k12, k22, mu[..., None], tip_x, pen)
+    lo, hi = slip_bounds(k11, k12, k22, mu[..., None], tip_x, pen)
     anchor = np.minimum(np.maximum(tip_x, lo), hi)
     slipping = np.abs(anchor - tip_x) > 1e-12 * r
     dx = tip_x - anchor
