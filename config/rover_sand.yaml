@@ -3,11 +3,13 @@
 # Sources:
 #  - Wheel: CMU single-wheel test bed, K10 mini smooth wheel (robomechanics/3d-terramechanics,
 #    set_rover_params.m): radius 0.058 m, width 0.05 m, rigid, no grousers.
-#  - Terrain normal stiffness: least-squares fit of the rigid-wheel load-deflection
-#    law W = 2 k_f_perp R (sin phi0 - phi0 cos phi0) to the three large-box pressing
-#    tests of that wheel (3.6e3 to 3.8e3 N/m per rad; `tire-terrain fit` refines it).
+#  - Terrain normal stiffness: `tire-terrain fit cmu-pressing --variant rigid-on-compliant
+#    --free k_f_perp --fold-by row --base-config config/rover_sand.yaml` on the three
+#    large-box pressing tests of that wheel (rig compliance removed, a sinkage offset
+#    per trial): 4389 N/m per rad (95 %: 4179..4610), load RMS 12.6 N, 3-fold
+#    held-out RMS 12.3 N (training-mean baseline 81 N).
 #  - Friction: tan(29 deg) = 0.55, the sand's angle of repose in set_soil_params.m.
-#  - Tangential stiffness: not measured; set equal to the normal one.
+#  - Tangential stiffness: not measured by a pressing test; 3.7e3, of the order of the normal one.
 /**:
   ros__parameters:
     rate_hz: 1000.0
@@ -18,7 +20,7 @@
       radius_m: 0.058
       spokes: 360
       k_f_par: 3.7e3
-      k_f_perp: 3.7e3
+      k_f_perp: 4.39e3
       mu: 0.55
     wheel:
       joint_name: wheel_joint
