@@ -37,3 +37,13 @@ def ros_env(**extra: str) -> dict[str, str]:
 def ros_child_env() -> dict[str, str]:
     """:func:`ros_env` as a fixture, for tests that spawn ROS processes."""
     return ros_env()
+
+
+# Property tests: random examples on a developer's machine, a fixed sequence in CI
+# (CI=true), so a CI run is reproducible; HYPOTHESIS_PROFILE=deep searches harder.
+from hypothesis import settings as _hypothesis_settings  # noqa: E402
+
+_hypothesis_settings.register_profile("default", max_examples=30)
+_hypothesis_settings.register_profile("ci", max_examples=30, derandomize=True, print_blob=True)
+_hypothesis_settings.register_profile("deep", max_examples=400)
+_hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "default"))

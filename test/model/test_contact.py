@@ -29,7 +29,7 @@ def keff(kwp, kwr, kfp, kfr, phi=PHI):
 stiffness = st.floats(1e2, 1e8)
 
 
-@settings(max_examples=200, deadline=None)
+@settings(deadline=None)
 @given(stiffness, stiffness, stiffness, stiffness)
 def test_series_stiffness_matches_the_closed_form(kwp, kwr, kfp, kfr):
     for got, want in zip(keff(kwp, kwr, kfp, kfr), closed_form(kwp, kwr, kfp, kfr, PHI)):

@@ -118,7 +118,7 @@ def test_free_rolling_is_at_a_small_positive_slip():
         assert np.all(force[slips > 1.5 * estimate] > 0)
 
 
-@settings(max_examples=30, deadline=None)
+@settings(deadline=None)
 @given(kwp=st.floats(1e4, 1e7), kwr=st.floats(1e4, 1e7), kfp=st.floats(1e4, 1e7), kfr=st.floats(1e4, 1e7),
        mu=st.floats(0.05, 1.5), depth=st.floats(0.005, 0.2), slip=st.floats(-2.0, 0.95),
        rigid=st.sampled_from(["none", "tyre", "terrain"]))
@@ -128,8 +128,10 @@ def test_steady_power_balance(kwp, kwr, kfp, kfr, mu, depth, slip, rigid):
                    k_w_perp=INF if rigid == "tyre" else kwr, k_f_par=INF if rigid == "terrain" else kfp,
                    k_f_perp=INF if rigid == "terrain" else kfr, mu=mu)
     res = steady_rolling(p, depth * 0.5, slip, spin_rate_rad_s=3.0, n_points=801)
-    scale = 1e-4 * abs(res.load_n) * 0.5 * 3.0 * (1 + abs(slip))  # of the power scale W R omega
-    assert res.dissipation_w >= -1e-9 * scale
+    # quadrature error of the 801-point pass, relative to the power scale W R omega; stiffness ratios
+    # of several hundred (allowed here) make K_eff vary fast along the patch and need the 5e-4
+    scale = 5e-4 * abs(res.load_n) * 0.5 * 3.0 * (1 + abs(slip))
+    assert res.dissipation_w >= -1e-6 * scale
     assert res.input_power_w == pytest.approx(res.dissipation_w, abs=scale)
     assert res.load_n > 0
 

@@ -67,7 +67,7 @@ def test_driven_wheel_pulls_and_braked_wheel_resists():
         assert np.sign(-w.torque_y_nm[0]) == sign  # gross thrust = driving torque / R
 
 
-@settings(max_examples=25, deadline=None)
+@settings(deadline=None)
 @given(kwp=st.floats(1e4, 1e7), kwr=st.floats(1e4, 1e7), kfp=st.floats(1e4, 1e7), kfr=st.floats(1e4, 1e7),
        mu=st.floats(0.05, 1.2), slip=st.floats(-0.6, 0.8), depth=st.floats(0.01, 0.12),
        rigid=st.sampled_from(["none", "tyre", "terrain"]))

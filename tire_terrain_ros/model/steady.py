@@ -156,8 +156,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
         leaving = inside & (pen <= 0.0) & (j > 0)
         loss += np.where(locked | ~leaving, 0.0, res.e_new)  # what stays stored at exit is lost
         fx_prev = res.fx.copy()
-        fx = np.where(leaving & ~locked, 0.0, res.fx)
-        fz = np.where(leaving & ~locked, 0.0, res.fz)
+        fx, fz = res.fx, res.fz  # at the exit point: the force just before contact ends (left limit)
         anchor = res.anchor
         tau = law.torque(fx, fz, anchor, eta)
         if law.damped:
