@@ -33,11 +33,9 @@ import sys
 import threading
 import time
 from dataclasses import dataclass, field
-from fractions import Fraction
 from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -57,10 +55,11 @@ from std_msgs.msg import UInt8MultiArray
 from std_srvs.srv import SetBool
 from visualization_msgs.msg import MarkerArray
 
-from ..model import KinematicsError, ParameterError, Phase, SpokeWheels, TireParams
+from ..model import ParameterError, Phase, TireParams
 from . import messages as m
-from .node_params import NodeConfig, WheelConfig, declare, read_config
+from .node_params import NodeConfig, declare, read_config
 from .recording import BagWriter, RecordingError
+from .stepper import KINDS, Stepper, WheelGroup, WheelInputs
 
 NODE_NAME = "tire_terrain_node"
 #: Most model steps one timer callback runs; older due steps are skipped and counted.
@@ -68,114 +67,26 @@ MAX_CATCH_UP = 100
 #: Inputs: best effort matches reliable and best-effort publishers alike.
 INPUT_QOS = qos_profile_sensor_data
 OUTPUT_QOS = QoSProfile(depth=10)
-_NS = 1_000_000_000
-_KINDS = ("joint", "twist", "height")
-
-
-def _since_s(t_ns: int, ref_ns: int | None) -> float:
-    return 0.0 if ref_ns is None else (t_ns - ref_ns) / _NS
+#: An input handler: takes a message and its receipt time, returns the drops (wheel, reason).
+_Handler = Callable[[Any, int], list[tuple[str | None, m.InputError]]]
 
 
 @dataclass
-class _Input:
-    """Receipt time and header stamp of the last accepted message of one input."""
+class _Staleness:
+    """Whether one input is stale, and how often it went stale after being fresh."""
 
-    received_ns: int | None = None
-    stamp_ns: int = -1
     stale: bool = True  # until the first message: going stale counts only after being fresh
-    stale_events: int = 0
-
-    def age_s(self, now_ns: int) -> float | None:
-        return None if self.received_ns is None else max(0.0, (now_ns - self.received_ns) / _NS)
-
-
-class _Wheel:
-    """Held inputs, drop counters and last kinematics of one wheel."""
-
-    def __init__(self, cfg: WheelConfig) -> None:
-        self.cfg = cfg
-        self.inputs = {kind: _Input() for kind in _KINDS}
-        self.spin_rad = self.spin_rate_rad_s = self.vx_m_s = self.vz_m_s = 0.0
-        self.x_m, self.height_m = 0.0, cfg.start_height_m  # last height input, or the integrated state
-        self.position_ref_ns: int | None = None  # time at which x_m, height_m hold (height input)
-        self.kin = (0.0, cfg.start_height_m, 0.0, 0.0, 0.0, 0.0)
-        self.dropped = dict.fromkeys(m.DROP_REASONS, 0)
-        self.wrench_pub: Any = None
-        self.phase_pub: Any = None
-
-    @property
-    def kinds(self) -> tuple[str, ...]:
-        return _KINDS if self.cfg.height_topic else _KINDS[:2]
-
-    def kinematics(self, t_ns: int, dt_s: float) -> tuple[float, ...]:
-        """(x, height, vx, vz, spin, spin rate) at step time ``t_ns``, ``dt_s`` after the last step."""
-        spin = self.spin_rad + self.spin_rate_rad_s * _since_s(t_ns, self.inputs["joint"].received_ns)
-        if self.cfg.height_topic:
-            since = _since_s(t_ns, self.position_ref_ns)
-            x, height = self.x_m + self.vx_m_s * since, self.height_m + self.vz_m_s * since
-        else:
-            x, height = self.x_m + self.vx_m_s * dt_s, self.height_m + self.vz_m_s * dt_s
-        return x, height, self.vx_m_s, self.vz_m_s, spin, self.spin_rate_rad_s
-
-    def commit(self, kin: tuple[float, ...]) -> None:
-        self.kin = kin
-        if not self.cfg.height_topic:
-            self.x_m, self.height_m = kin[0], kin[1]
-
-    def accept_stamp(self, kind: str, stamp: int) -> bool:
-        """Whether a header stamp is not older than the last accepted one (then it becomes that)."""
-        inp = self.inputs[kind]
-        if stamp < inp.stamp_ns:
-            return False
-        inp.stamp_ns = stamp
-        return True
-
-    def forget_times(self) -> None:
-        """After the clock jumped back: no input is fresh, no stamp is the newest."""
-        for inp in self.inputs.values():
-            inp.received_ns, inp.stamp_ns = None, -1
-        self.position_ref_ns = None
+    events: int = 0
 
 
 @dataclass
-class _Group:
-    """Wheels of one spoke count, stepped as one model."""
+class _WheelPorts:
+    """The ROS side of one wheel: its publishers and the staleness of its inputs."""
 
-    model: SpokeWheels
-    wheels: list[_Wheel]
-
-
-class _Schedule:
-    """Step times start + k/rate_hz in exact integer nanoseconds."""
-
-    def __init__(self, rate_hz: float) -> None:
-        self.dt_s = 1.0 / rate_hz
-        self._period_ns = Fraction(_NS) / Fraction(rate_hz)
-        self.dt_ns = round(self._period_ns)
-        self.start_ns: int | None = None
-        self.index = 0  # last step run or skipped
-        self._done = 0  # last step run
-
-    def start(self, now_ns: int) -> None:
-        self.start_ns, self.index, self._done = now_ns, 0, 0
-
-    def time_ns(self, k: int) -> int:
-        assert self.start_ns is not None
-        return self.start_ns + round(k * self._period_ns)
-
-    def due(self, now_ns: int) -> int:
-        assert self.start_ns is not None
-        return max(0, int((now_ns - self.start_ns) / self._period_ns) - self.index)
-
-    def skip(self, n: int) -> None:
-        self.index += n
-
-    def advance(self) -> tuple[int, int, float]:
-        """Next step: its index, time and dt since the last step run (skipped ones included)."""
-        k = self.index + 1
-        dt = (k - self._done) * self.dt_s
-        self.index = self._done = k
-        return k, self.time_ns(k), dt
+    wheel: WheelInputs
+    wrench_pub: Any
+    phase_pub: Any
+    staleness: dict[str, _Staleness] = field(default_factory=lambda: {k: _Staleness() for k in KINDS})
 
 
 @dataclass
@@ -189,7 +100,6 @@ class _Stats:
     published_steps: int = 0
     step_time_sum_s: float = 0.0
     step_time_max_s: float = 0.0
-    dropped: dict[str, int] = field(default_factory=lambda: dict.fromkeys(m.DROP_REASONS, 0))
     reported: dict[str, int] = field(default_factory=dict)  # counters at the last diagnostics
 
     def new_since_report(self, key: str, value: int) -> int:
@@ -203,10 +113,8 @@ class TireTerrainNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._declared = declare(self)
         self._cfg = read_config(self._values())
-        self._wheels = [_Wheel(w) for w in self._cfg.wheels]
-        self._by_joint = {w.cfg.joint_name: w for w in self._wheels}
-        self._groups = self._build_groups()
-        self._schedule = _Schedule(self._cfg.rate_hz)
+        self._stepper = Stepper(self._cfg.wheels, self._cfg.rate_hz, self._cfg.publish_divisor)
+        self._ports: dict[str, _WheelPorts] = {}
         self._stats = _Stats()
         self._pending: NodeConfig | None = None
         self._writer: BagWriter | None = None
@@ -214,7 +122,7 @@ class TireTerrainNode(Node):
         self._recorded: dict[str, tuple[type, QoSProfile]] = {}
         self._marker_pub: Any = None
         self._create_interfaces()
-        self._step_timer = self.create_timer(self._schedule.dt_s, self._on_step)
+        self._step_timer = self.create_timer(self._stepper.schedule.dt_s, self._on_step)
         self._diag_timer = self.create_timer(1.0 / self._cfg.diagnostics_rate_hz, self._on_diagnostics,
                                              clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.create_service(SetBool, "~/record", self._on_record_service)
@@ -222,10 +130,10 @@ class TireTerrainNode(Node):
         self.add_post_set_parameters_callback(self._on_parameters_set)
         if self._cfg.record:
             self._start_recording(self._cfg.record_path)
-        for wheel in self._wheels:
+        for wheel in self._stepper.wheels:
             self.get_logger().info(f"wheel {wheel.cfg.name}: joint {wheel.cfg.joint_name}, "
                                    f"tyre {_describe(wheel.cfg.tire)}")
-        self.get_logger().info(f"stepping {len(self._wheels)} wheel(s) at {self._cfg.rate_hz:g} Hz on "
+        self.get_logger().info(f"stepping {len(self._stepper.wheels)} wheel(s) at {self._cfg.rate_hz:g} Hz on "
                                f"{'sim' if self._sim_time() else 'system'} time")
 
     # -- set-up -----------------------------------------------------------------------
@@ -236,30 +144,25 @@ class TireTerrainNode(Node):
     def _sim_time(self) -> bool:
         return bool(self.get_parameter("use_sim_time").value)
 
-    def _build_groups(self) -> list[_Group]:
-        by_spokes: dict[int, list[_Wheel]] = {}
-        for wheel in self._wheels:
-            by_spokes.setdefault(wheel.cfg.tire.spokes, []).append(wheel)
-        return [_Group(SpokeWheels([w.cfg.tire for w in ws]), ws) for ws in by_spokes.values()]
-
     def _create_interfaces(self) -> None:
-        self._subscribe(JointState, self._cfg.joint_states_topic, "joint_states_topic", self._on_joint_state)
-        for wheel in self._wheels:
+        stepper = self._stepper
+        self._subscribe(JointState, self._cfg.joint_states_topic, "joint_states_topic", stepper.joint_state)
+        for wheel in stepper.wheels:
             cfg = wheel.cfg
             self._subscribe(TwistStamped, cfg.twist_topic, f"{cfg.name}.twist_topic",
-                            lambda msg, now, w=wheel: self._on_twist(w, msg, now))
+                            lambda msg, now, name=cfg.name: stepper.twist(name, msg, now))
             if cfg.height_topic:
                 height_type = Odometry if cfg.height_source == "odometry" else PoseStamped
                 self._subscribe(height_type, cfg.height_topic, f"{cfg.name}.height_topic",
-                                lambda msg, now, w=wheel: self._on_height(w, msg, now))
-            wheel.wrench_pub = self._publish_on(WrenchStamped, cfg.wrench_topic, f"{cfg.name}.wrench_topic")
-            wheel.phase_pub = self._publish_on(UInt8MultiArray, cfg.phase_topic, f"{cfg.name}.phase_topic")
+                                lambda msg, now, name=cfg.name: stepper.height(name, msg, now))
+            self._ports[cfg.name] = _WheelPorts(
+                wheel, self._publish_on(WrenchStamped, cfg.wrench_topic, f"{cfg.name}.wrench_topic"),
+                self._publish_on(UInt8MultiArray, cfg.phase_topic, f"{cfg.name}.phase_topic"))
         self._diag_pub = self._publish_on(DiagnosticArray, "/diagnostics", "")
         if self._sim_time():  # recorded, so that a replay can drive the clock
             self._subscribe(ClockMsg, "/clock", "use_sim_time", None)
 
-    def _subscribe(self, msg_type: type, topic: str, param: str,
-                   handler: Callable[[Any, int], None] | None) -> None:
+    def _subscribe(self, msg_type: type, topic: str, param: str, handler: _Handler | None) -> None:
         resolved: list[str] = []
 
         def on_data(data: bytes) -> None:
@@ -284,8 +187,7 @@ class TireTerrainNode(Node):
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _on_input(self, topic: str, msg_type: type, data: bytes,
-                  handler: Callable[[Any, int], None] | None) -> None:
+    def _on_input(self, topic: str, msg_type: type, data: bytes, handler: _Handler | None) -> None:
         now = self._now_ns()
         if self._writer is not None:
             self._record(lambda w: w.write_raw(topic, data, now))
@@ -294,80 +196,30 @@ class TireTerrainNode(Node):
         try:
             msg = deserialize_message(data, msg_type)
         except Exception as exc:  # a payload that is not this type, whatever the middleware let through
-            self._drop(None, m.InputError("malformed", f"{topic}: cannot deserialize ({exc})"))
+            self._log_drops([self._stepper.drop_malformed(f"{topic}: cannot deserialize ({exc})")])
             return
-        handler(msg, now)
+        self._log_drops(handler(msg, now))
 
-    def _drop(self, wheel: _Wheel | None, exc: m.InputError) -> None:
-        counters = self._stats.dropped if wheel is None else wheel.dropped
-        counters[exc.reason] += 1
-        where = "" if wheel is None else f"wheel {wheel.cfg.name}: "
-        self.get_logger().warning(f"{where}dropped input, {exc}", throttle_duration_sec=1.0)
-
-    def _on_joint_state(self, msg: JointState, now: int) -> None:
-        try:
-            entries = m.joint_entries(msg, list(self._by_joint))
-        except m.InputError as exc:
-            self._drop(None, exc)
-            return
-        stamp = m.stamp_ns(msg.header.stamp)
-        for joint, entry in entries.items():
-            wheel = self._by_joint[joint]
-            if isinstance(entry, m.InputError):
-                self._drop(wheel, entry)
-            elif not wheel.accept_stamp("joint", stamp):
-                self._drop(wheel, m.InputError("stamp_backwards", f"{joint} stamp {stamp} ns"))
-            else:
-                wheel.spin_rad, wheel.spin_rate_rad_s = entry
-                wheel.inputs["joint"].received_ns = now
-
-    def _on_twist(self, wheel: _Wheel, msg: TwistStamped, now: int) -> None:
-        try:
-            vx, vz = m.twist_velocity(msg)
-        except m.InputError as exc:
-            self._drop(wheel, exc)
-            return
-        stamp = m.stamp_ns(msg.header.stamp)
-        if not wheel.accept_stamp("twist", stamp):
-            self._drop(wheel, m.InputError("stamp_backwards", f"twist stamp {stamp} ns"))
-            return
-        if wheel.position_ref_ns is not None:  # keep the extrapolated position continuous
-            since = _since_s(now, wheel.position_ref_ns)
-            wheel.x_m += wheel.vx_m_s * since
-            wheel.height_m += wheel.vz_m_s * since
-            wheel.position_ref_ns = now
-        wheel.vx_m_s, wheel.vz_m_s = vx, vz
-        wheel.inputs["twist"].received_ns = now
-
-    def _on_height(self, wheel: _Wheel, msg: Odometry | PoseStamped, now: int) -> None:
-        try:
-            x, height = m.hub_position(msg)
-        except m.InputError as exc:
-            self._drop(wheel, exc)
-            return
-        stamp = m.stamp_ns(msg.header.stamp)
-        if not wheel.accept_stamp("height", stamp):
-            self._drop(wheel, m.InputError("stamp_backwards", f"height stamp {stamp} ns"))
-            return
-        wheel.x_m, wheel.height_m, wheel.position_ref_ns = x, height, now
-        wheel.inputs["height"].received_ns = now
+    def _log_drops(self, drops: list[tuple[str | None, m.InputError]]) -> None:
+        for wheel, exc in drops:
+            where = "" if wheel is None else f"wheel {wheel}: "
+            self.get_logger().warning(f"{where}dropped input, {exc}", throttle_duration_sec=1.0)
 
     # -- stepping ---------------------------------------------------------------------
 
     def _on_step(self) -> None:
         """Run the steps that are due (at most MAX_CATCH_UP), counting overruns and skipped steps."""
         now = self._now_ns()
-        schedule, stats = self._schedule, self._stats
+        stepper, stats = self._stepper, self._stats
+        schedule = stepper.schedule
         if now <= 0:  # simulated time has not started
             return
         if schedule.start_ns is None or now < schedule.time_ns(schedule.index):
-            if schedule.start_ns is not None:
+            jumped = schedule.start_ns is not None
+            if jumped:
                 stats.clock_jumps_back += 1
                 self.get_logger().warning("clock jumped back: model reset, inputs wait for new messages")
-                for wheel in self._wheels:
-                    wheel.forget_times()
-            schedule.start(now)
-            self._reset_models(now)
+            stepper.start(now, clock_jumped_back=jumped)
             return
         due = schedule.due(now)
         run = min(due, MAX_CATCH_UP)
@@ -388,43 +240,26 @@ class TireTerrainNode(Node):
             elif i < run - 1:
                 stats.catch_up_steps += 1
 
-    def _reset_models(self, now: int) -> None:
-        for group in self._groups:
-            kin = np.array([w.kinematics(now, 0.0) for w in group.wheels]).T
-            group.model.reset(x_m=kin[0], height_m=kin[1], spin_rad=kin[4], vx_m_s=kin[2], vz_m_s=kin[3],
-                              spin_rate_rad_s=kin[5])
-            for wheel, column in zip(group.wheels, kin.T):
-                wheel.commit(tuple(float(v) for v in column))
-
     def _step(self) -> int:
         """Run one model step of every wheel group; returns the step's due time [ns]."""
-        k, t_ns, dt = self._schedule.advance()
-        for group in self._groups:
-            kins = [w.kinematics(t_ns, dt) for w in group.wheels]
-            try:
-                group.model.step(dt, *np.array(kins).T)
-            except KinematicsError as exc:
-                self._stats.model_errors += 1
-                self.get_logger().error(f"model step refused: {exc}", throttle_duration_sec=1.0)
-                continue
-            for wheel, kin in zip(group.wheels, kins):
-                wheel.commit(kin)
-        if k % self._cfg.publish_divisor == 0:
-            self._publish_step(t_ns)
-        return t_ns
+        result = self._stepper.step()
+        for exc in result.errors:
+            self._stats.model_errors += 1
+            self.get_logger().error(f"model step refused: {exc}", throttle_duration_sec=1.0)
+        if result.publish:
+            self._publish_step(result.time_ns)
+        return result.time_ns
 
     def _publish_step(self, t_ns: int) -> None:
-        for group in self._groups:
-            model = group.model
-            for row, wheel in enumerate(group.wheels):
-                wrench = m.wrench(t_ns, wheel.cfg.frame_id, model.force_x_n[row], model.force_z_n[row],
-                                  model.torque_y_nm[row])
-                codes = m.phases(model.phase[row])
-                wheel.wrench_pub.publish(wrench)
-                wheel.phase_pub.publish(codes)
-                if self._writer is not None:
-                    self._record(lambda w, msg=wrench, pub=wheel.wrench_pub: w.write(pub.topic_name, msg, t_ns))
-                    self._record(lambda w, msg=codes, pub=wheel.phase_pub: w.write(pub.topic_name, msg, t_ns))
+        for wheel, force_x_n, force_z_n, torque_y_nm, codes in self._stepper.outputs():
+            ports = self._ports[wheel.cfg.name]
+            wrench = m.wrench(t_ns, wheel.cfg.frame_id, force_x_n, force_z_n, torque_y_nm)
+            phases = m.phases(codes)
+            ports.wrench_pub.publish(wrench)
+            ports.phase_pub.publish(phases)
+            if self._writer is not None:
+                self._record(lambda w, msg=wrench, pub=ports.wrench_pub: w.write(pub.topic_name, msg, t_ns))
+                self._record(lambda w, msg=phases, pub=ports.phase_pub: w.write(pub.topic_name, msg, t_ns))
         self._stats.published_steps += 1
 
     # -- diagnostics ------------------------------------------------------------------
@@ -432,7 +267,7 @@ class TireTerrainNode(Node):
     def _on_diagnostics(self) -> None:
         now = self._now_ns()
         statuses = [self._wheel_status(group, row, wheel, now)
-                    for group in self._groups for row, wheel in enumerate(group.wheels)]
+                    for group in self._stepper.groups for row, wheel in enumerate(group.wheels)]
         statuses.append(self._node_status(now, any(s.level != m.OK for s in statuses)))
         msg = m.diagnostic_array(now, statuses)
         self._diag_pub.publish(msg)
@@ -442,18 +277,19 @@ class TireTerrainNode(Node):
             self._publish_markers()
         stats = self._stats
         stats.reported = {"overruns": stats.overruns, "skipped": stats.skipped_steps,
-                          "dropped": sum(stats.dropped.values())}
-        for wheel in self._wheels:
+                          "dropped": sum(self._stepper.dropped.values())}
+        for wheel in self._stepper.wheels:
             stats.reported[f"dropped:{wheel.cfg.name}"] = sum(wheel.dropped.values())
 
-    def _wheel_status(self, group: _Group, row: int, wheel: _Wheel, now: int) -> DiagnosticStatus:
+    def _wheel_status(self, group: WheelGroup, row: int, wheel: WheelInputs, now: int) -> DiagnosticStatus:
         model, cfg = group.model, wheel.cfg
+        staleness = self._ports[cfg.name].staleness
         ages = {kind: wheel.inputs[kind].age_s(now) for kind in wheel.kinds}
         stale = [kind for kind, age in ages.items() if age is None or age > self._cfg.input_timeout_s]
         for kind in wheel.kinds:
-            inp = wheel.inputs[kind]
+            inp = staleness[kind]
             if kind in stale and not inp.stale:
-                inp.stale_events += 1
+                inp.events += 1
             inp.stale = kind in stale
         new_drops = self._stats.new_since_report(f"dropped:{cfg.name}", sum(wheel.dropped.values()))
         problems = [f"stale {kind} input ({'never received' if ages[kind] is None else f'{ages[kind]:.3g} s old'})"
@@ -471,22 +307,22 @@ class TireTerrainNode(Node):
             "x_m": wheel.kin[0], "height_m": wheel.kin[1], "vx_m_s": wheel.kin[2], "vz_m_s": wheel.kin[3],
             "spin_rad": wheel.kin[4], "spin_rate_rad_s": wheel.kin[5],
             **{f"input_age_{kind}_s": "never" if age is None else age for kind, age in ages.items()},
-            "stale_events": sum(wheel.inputs[kind].stale_events for kind in wheel.kinds),
+            "stale_events": sum(staleness[kind].events for kind in wheel.kinds),
             **{f"dropped_{reason}": n for reason, n in wheel.dropped.items()},
         }
         return m.diagnostic_status(f"{NODE_NAME}: {cfg.name}", cfg.joint_name, m.WARN if problems else m.OK,
                                    "; ".join(problems) or "ok", values)
 
     def _node_status(self, now: int, wheel_warns: bool) -> DiagnosticStatus:
-        stats, schedule = self._stats, self._schedule
-        dropped = dict(stats.dropped)
-        for wheel in self._wheels:
+        stats, schedule = self._stats, self._stepper.schedule
+        dropped = dict(self._stepper.dropped)
+        for wheel in self._stepper.wheels:
             for reason, n in wheel.dropped.items():
                 dropped[reason] += n
-        ages = [w.inputs[k].age_s(now) for w in self._wheels for k in w.kinds]
+        ages = [w.inputs[k].age_s(now) for w in self._stepper.wheels for k in w.kinds]
         new_overruns = stats.new_since_report("overruns", stats.overruns)
         new_skipped = stats.new_since_report("skipped", stats.skipped_steps)
-        new_drops = stats.new_since_report("dropped", sum(stats.dropped.values()))
+        new_drops = stats.new_since_report("dropped", sum(self._stepper.dropped.values()))
         problems = [text for n, text in ((new_overruns, f"{new_overruns} overrun(s)"),
                                          (new_skipped, f"{new_skipped} skipped step(s)"),
                                          (new_drops, f"dropped {new_drops} input(s)")) if n]
@@ -515,11 +351,11 @@ class TireTerrainNode(Node):
     def _publish_markers(self) -> None:
         if self._marker_pub is None:
             self._marker_pub = self.create_publisher(MarkerArray, "~/spoke_markers", OUTPUT_QOS)
-        schedule = self._schedule
+        schedule = self._stepper.schedule
         stamp = schedule.time_ns(schedule.index) if schedule.start_ns is not None else self._now_ns()
         markers = [m.spoke_marker(stamp, wheel.cfg.frame_id, wheel.cfg.name, 0, group.model.spoke_angle_rad[row],
                                   group.model.phase[row], wheel.cfg.tire.radius_m, wheel.kin[1])
-                   for group in self._groups for row, wheel in enumerate(group.wheels)]
+                   for group in self._stepper.groups for row, wheel in enumerate(group.wheels)]
         self._marker_pub.publish(MarkerArray(markers=markers))
 
     # -- parameters -------------------------------------------------------------------
@@ -562,14 +398,10 @@ class TireTerrainNode(Node):
         if cfg is None:
             return
         self._cfg = cfg
-        for wheel, wheel_cfg in zip(self._wheels, cfg.wheels):
-            wheel.cfg = wheel_cfg
-        for group in self._groups:
-            tires = [w.cfg.tire for w in group.wheels]
-            if tires != list(group.model.params):
-                group.model.set_params(tires)
-                names = ", ".join(w.cfg.name for w in group.wheels)
-                self.get_logger().info(f"tyre of {names} now {', '.join(_describe(t) for t in tires)}")
+        self._stepper.publish_divisor = cfg.publish_divisor
+        for group in self._stepper.set_wheels(cfg.wheels):
+            names = ", ".join(w.cfg.name for w in group.wheels)
+            self.get_logger().info(f"tyre of {names} now {', '.join(_describe(w.cfg.tire) for w in group.wheels)}")
 
     # -- recording --------------------------------------------------------------------
 

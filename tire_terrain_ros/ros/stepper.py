@@ -1,9 +1,14 @@
 """The node's input-to-model stepping as a class without rclpy: held inputs, fixed-dt steps.
 
-It does exactly what :mod:`.node` does with its inputs and its model, operation for
-operation, so an offline replay that feeds the recorded messages in the order the node
-handled them, at the same receipt times (``now_ns``), reproduces the node's outputs bit
-for bit; a node can also step through it directly.
+The node (:mod:`.node`) keeps only its ROS handles and steps through this class: each
+input message goes to :meth:`Stepper.joint_state`, :meth:`~Stepper.twist` or
+:meth:`~Stepper.height` with its receipt time; its step timer calls :meth:`~Stepper.start`
+on the first tick and after the clock jumped back, then runs ``schedule.due`` steps
+(beyond its catch-up limit ``schedule.skip``), each by :meth:`~Stepper.step`, and
+publishes :meth:`~Stepper.outputs` when a step's outputs are due. An offline replay that
+feeds the recorded messages in the order the node handled them, at the same receipt
+times (``now_ns``), and steps at the recorded step times runs the same code, so it
+reproduces the node's outputs bit for bit.
 
 Inputs: the latest valid message of each input is held. Between messages the positions
 advance with the held rates from the receipt time (spin with the joint velocity, x and
@@ -112,6 +117,7 @@ class Schedule:
     def __init__(self, rate_hz: float) -> None:
         self.dt_s = 1.0 / rate_hz
         self._period_ns = Fraction(_NS) / Fraction(rate_hz)
+        self.dt_ns = round(self._period_ns)
         self.start_ns: int | None = None
         self.index = 0  # last step run or skipped
         self._done = 0  # last step run
