@@ -529,6 +529,10 @@ def test_recording_holds_inputs_and_outputs(ros: RosClient, start_node: Any, tmp
     assert max(msg.wrench.force.z for _, msg in recorded) == pytest.approx(
         float(load_deflection(tire, 0.01).load_n), rel=0.02)
     assert any(math.isinf(msg.twist.linear.x) for _, msg in by_topic["/wheel/hub_twist"])  # as received
+    wrench_stamps = [log_ns for log_ns, _ in recorded]  # phases go with every phase_divisor-th (10th) wrench
+    phase_stamps = [log_ns for log_ns, _ in by_topic["/wheel/spoke_phases"]]
+    assert set(phase_stamps) <= set(wrench_stamps)
+    assert abs(len(phase_stamps) - len(wrench_stamps) / 10) <= 2
 
     again = ros.call(SetBool, f"{NODE}/record", SetBool.Request(data=True))
     assert not again.success and "already exists" in again.message and "'record'" in again.message

@@ -92,12 +92,12 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
 
 def demo_params(config: Path, bag: Path) -> dict[str, Any]:
     """The config's parameters for the first wheel alone (the rig has one), recording to ``bag``,
-    the hub height from ``<wheel>/hub_pose``."""
+    the hub height from ``<wheel>/hub_pose``, the phases with every wrench (for the phase plot)."""
     flat = read_params_file(config)
     wheel = wheel_names(flat)[0]
     others = [f"{w}." for w in wheel_names(flat)[1:]]
     flat = {k: v for k, v in flat.items() if not k.startswith(tuple(others))}
-    flat.update({"wheels": [wheel], "record": True, "record_path": str(bag.resolve()),
+    flat.update({"wheels": [wheel], "record": True, "record_path": str(bag.resolve()), "phase_divisor": 1,
                  f"{wheel}.height_topic": f"{wheel}/hub_pose", f"{wheel}.height_source": "pose"})
     return {"/**": {"ros__parameters": nest(flat)}}
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import array
 import math
+import struct
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -17,6 +18,7 @@ from geometry_msgs.msg import Point, PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 from std_msgs.msg import ColorRGBA, MultiArrayDimension, UInt8MultiArray
+from rclpy.serialization import deserialize_message, serialize_message
 from visualization_msgs.msg import Marker
 
 from ..model import Phase
@@ -152,6 +154,83 @@ def phases(codes: np.ndarray) -> UInt8MultiArray:
     msg.layout.dim = [MultiArrayDimension(label="spoke", size=data.size, stride=data.size)]
     msg.data = array.array("B", data.tobytes())
     return msg
+
+
+class WrenchEncoder:
+    """CDR bytes of :func:`wrench` messages of one frame, without building a message per step.
+
+    The bytes of a template message are serialized once; each :meth:`encode` writes the
+    stamp and the three values into them at their fixed offsets. The result deserializes
+    to ``wrench(...)`` (checked at construction; it differs from ``serialize_message``'s
+    at most in the alignment padding, which CDR leaves undefined) and goes to
+    ``Publisher.publish`` and ``BagWriter.write_raw`` as it is.
+    """
+
+    _SEC, _NANOSEC = 0x5EC5EC5, 0x0ABCDEF1  # template values, unique in the bytes
+    _FX, _FZ, _TY = 1.0e300 / 3.0, -2.0e299 / 7.0, 5.0e298 / 11.0
+
+    def __init__(self, frame_id: str) -> None:
+        self.frame_id = frame_id
+        template = WrenchStamped()
+        template.header.stamp = Time(sec=self._SEC, nanosec=self._NANOSEC)
+        template.header.frame_id = frame_id
+        template.wrench.force.x, template.wrench.force.z, template.wrench.torque.y = self._FX, self._FZ, self._TY
+        data = serialize_message(template)
+        self._order = "<" if data[1] & 1 else ">"  # CDR encapsulation: little or big endian
+        self._buf = bytearray(data)
+        self._stamp_at = _offset(data, struct.pack(f"{self._order}iI", self._SEC, self._NANOSEC))
+        self._values_at = [_offset(data, struct.pack(f"{self._order}d", v)) for v in (self._FX, self._FZ, self._TY)]
+        self._check()
+
+    def encode(self, stamp: int, force_x_n: float, force_z_n: float, torque_y_nm: float) -> bytes:
+        """The CDR bytes of ``wrench(stamp, frame_id, force_x_n, force_z_n, torque_y_nm)``."""
+        buf, order = self._buf, self._order
+        sec, nanosec = divmod(stamp, _NS)
+        struct.pack_into(f"{order}iI", buf, self._stamp_at, sec, nanosec)
+        fx_at, fz_at, ty_at = self._values_at
+        struct.pack_into(f"{order}d", buf, fx_at, force_x_n)
+        struct.pack_into(f"{order}d", buf, fz_at, force_z_n)
+        struct.pack_into(f"{order}d", buf, ty_at, torque_y_nm)
+        return bytes(buf)
+
+    def _check(self) -> None:
+        stamp, values = 1_234_567_890_123, (1.5, -2.25, 3.125)
+        if deserialize_message(self.encode(stamp, *values), WrenchStamped) != wrench(stamp, self.frame_id, *values):
+            raise RuntimeError("WrenchStamped CDR layout not as expected")
+
+
+class PhasesEncoder:
+    """CDR bytes of :func:`phases` messages of one spoke count, without building a message per step.
+
+    As :class:`WrenchEncoder`: a template serialized once, the codes copied into its
+    data bytes; the result deserializes to ``phases(codes)``.
+    """
+
+    def __init__(self, spokes: int) -> None:
+        self.spokes = spokes
+        marker = np.full(spokes, 0xA5, dtype=np.uint8)
+        data = serialize_message(phases(marker))
+        self._buf = bytearray(data)
+        self._data_at = data.rfind(marker.tobytes())
+        if self._data_at < 0 or data.find(marker.tobytes()) != self._data_at:
+            raise RuntimeError("UInt8MultiArray CDR layout not as expected")
+        self._data = memoryview(self._buf)[self._data_at:self._data_at + spokes]
+        codes = np.arange(spokes, dtype=np.uint8) % 4
+        if deserialize_message(self.encode(codes), UInt8MultiArray) != phases(codes):
+            raise RuntimeError("UInt8MultiArray CDR layout not as expected")
+
+    def encode(self, codes: np.ndarray) -> bytes:
+        """The CDR bytes of ``phases(codes)``; ``codes`` is a uint8 array of ``spokes`` codes."""
+        self._data[:] = codes.data if codes.dtype == np.uint8 and codes.flags.c_contiguous else \
+            np.ascontiguousarray(codes, dtype=np.uint8).data
+        return bytes(self._buf)
+
+
+def _offset(data: bytes, field: bytes) -> int:
+    at = data.find(field)
+    if at < 0 or data.find(field, at + 1) >= 0:
+        raise RuntimeError(f"cannot place a field of {len(field)} bytes in a CDR template")
+    return at
 
 
 def _text(value: Any) -> str:

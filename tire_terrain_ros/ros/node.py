@@ -14,6 +14,12 @@ one period after its due time; on either clock: took longer than dt of wall time
 an overrun; a step run late because the timer fired late, but within its deadline,
 is counted as a catch-up step. Outputs are stamped with their step's time.
 
+Outputs: the wrench of every wheel every ``publish_divisor`` steps; its spoke phases
+with every ``phase_divisor``-th wrench only (default 10: 100 Hz at 1 kHz steps). The
+phases are diagnostics, 1 kHz arrays of one byte per spoke per wheel cost more to
+publish than any consumer needs; set ``phase_divisor`` to 1 for a phase with every
+wrench. Both are published as CDR bytes written into per-wheel templates.
+
 Inputs: the latest valid message of each input is held. Between messages the
 positions advance with the held rates from the time the message was received (spin
 with the joint velocity, x and height with the twist); without a height topic, x and
@@ -79,14 +85,15 @@ class _Staleness:
     events: int = 0
 
 
-@dataclass
 class _WheelPorts:
-    """The ROS side of one wheel: its publishers and the staleness of its inputs."""
+    """The ROS side of one wheel: its publishers, their message bytes and the staleness of its inputs."""
 
-    wheel: WheelInputs
-    wrench_pub: Any
-    phase_pub: Any
-    staleness: dict[str, _Staleness] = field(default_factory=lambda: {k: _Staleness() for k in KINDS})
+    def __init__(self, wheel: WheelInputs, wrench_pub: Any, phase_pub: Any) -> None:
+        self.wheel, self.wrench_pub, self.phase_pub = wheel, wrench_pub, phase_pub
+        self.wrench_topic, self.phase_topic = wrench_pub.topic_name, phase_pub.topic_name
+        self.wrench = m.WrenchEncoder(wheel.cfg.frame_id)
+        self.phases = m.PhasesEncoder(wheel.cfg.tire.spokes)
+        self.staleness = {kind: _Staleness() for kind in KINDS}
 
 
 @dataclass
@@ -113,7 +120,8 @@ class TireTerrainNode(Node):
         super().__init__(NODE_NAME, **kwargs)
         self._declared = declare(self)
         self._cfg = read_config(self._values())
-        self._stepper = Stepper(self._cfg.wheels, self._cfg.rate_hz, self._cfg.publish_divisor)
+        self._stepper = Stepper(self._cfg.wheels, self._cfg.rate_hz, self._cfg.publish_divisor,
+                                self._cfg.phase_divisor)
         self._ports: dict[str, _WheelPorts] = {}
         self._stats = _Stats()
         self._pending: NodeConfig | None = None
@@ -247,19 +255,27 @@ class TireTerrainNode(Node):
             self._stats.model_errors += 1
             self.get_logger().error(f"model step refused: {exc}", throttle_duration_sec=1.0)
         if result.publish:
-            self._publish_step(result.time_ns)
+            self._publish_step(result.time_ns, result.phases)
         return result.time_ns
 
-    def _publish_step(self, t_ns: int) -> None:
+    def _publish_step(self, t_ns: int, with_phases: bool) -> None:
+        """Publish (and record) the wrench of every wheel, and with ``with_phases`` its spoke phases.
+
+        The messages go out as CDR bytes written into per-wheel templates: no message
+        object is built per step.
+        """
+        ports_of = self._ports
         for wheel, force_x_n, force_z_n, torque_y_nm, codes in self._stepper.outputs():
-            ports = self._ports[wheel.cfg.name]
-            wrench = m.wrench(t_ns, wheel.cfg.frame_id, force_x_n, force_z_n, torque_y_nm)
-            phases = m.phases(codes)
+            ports = ports_of[wheel.cfg.name]
+            wrench = ports.wrench.encode(t_ns, force_x_n, force_z_n, torque_y_nm)
             ports.wrench_pub.publish(wrench)
-            ports.phase_pub.publish(phases)
+            phases = ports.phases.encode(codes) if with_phases else None
+            if phases is not None:
+                ports.phase_pub.publish(phases)
             if self._writer is not None:
-                self._record(lambda w, msg=wrench, pub=ports.wrench_pub: w.write(pub.topic_name, msg, t_ns))
-                self._record(lambda w, msg=phases, pub=ports.phase_pub: w.write(pub.topic_name, msg, t_ns))
+                self._record(lambda w, data=wrench, topic=ports.wrench_topic: w.write_raw(topic, data, t_ns))
+                if phases is not None:
+                    self._record(lambda w, data=phases, topic=ports.phase_topic: w.write_raw(topic, data, t_ns))
         self._stats.published_steps += 1
 
     # -- diagnostics ------------------------------------------------------------------
@@ -398,7 +414,11 @@ class TireTerrainNode(Node):
         if cfg is None:
             return
         self._cfg = cfg
-        self._stepper.publish_divisor = cfg.publish_divisor
+        self._stepper.publish_divisor, self._stepper.phase_divisor = cfg.publish_divisor, cfg.phase_divisor
+        for wheel_cfg in cfg.wheels:
+            ports = self._ports[wheel_cfg.name]
+            if ports.wrench.frame_id != wheel_cfg.frame_id:
+                ports.wrench = m.WrenchEncoder(wheel_cfg.frame_id)
         for group in self._stepper.set_wheels(cfg.wheels):
             names = ", ".join(w.cfg.name for w in group.wheels)
             self.get_logger().info(f"tyre of {names} now {', '.join(_describe(w.cfg.tire) for w in group.wheels)}")

@@ -54,7 +54,8 @@ class Spec:
 
 GLOBAL: dict[str, Spec] = {
     "rate_hz": Spec(1000.0, "model step rate; dt = 1/rate_hz on the node's clock [Hz]", True, True),
-    "publish_divisor": Spec(1, "publish wrench and phases every this many model steps"),
+    "publish_divisor": Spec(1, "publish the wrench every this many model steps"),
+    "phase_divisor": Spec(10, "publish the spoke phases with every this many-th wrench (they are diagnostics)"),
     "diagnostics_rate_hz": Spec(10.0, "rate of /diagnostics and of the markers, on the steady clock [Hz]",
                                 True, True),
     "markers": Spec(False, "publish visualization_msgs/MarkerArray of the spokes on ~/spoke_markers"),
@@ -122,6 +123,7 @@ class NodeConfig:
 
     rate_hz: float
     publish_divisor: int
+    phase_divisor: int
     diagnostics_rate_hz: float
     markers: bool
     input_timeout_s: float
@@ -213,9 +215,7 @@ def read_config(values: Mapping[str, Any]) -> NodeConfig:
         ParameterError: naming the first invalid parameter (full ROS name) and its value.
     """
     wheels = _wheels(values.get("wheels", list(DEFAULT_WHEELS)))
-    publish_divisor = values.get("publish_divisor", GLOBAL["publish_divisor"].default)
-    if isinstance(publish_divisor, bool) or not isinstance(publish_divisor, int) or publish_divisor < 1:
-        raise ParameterError("publish_divisor", publish_divisor, "must be an integer >= 1")
+    publish_divisor, phase_divisor = _divisor(values, "publish_divisor"), _divisor(values, "phase_divisor")
     suffix = _text(values, "hub_frame_suffix", GLOBAL["hub_frame_suffix"].default, empty=True)
     wheel_configs = tuple(_wheel(values, w, suffix) for w in wheels)
     joints = [w.joint_name for w in wheel_configs]
@@ -225,6 +225,7 @@ def read_config(values: Mapping[str, Any]) -> NodeConfig:
     return NodeConfig(
         rate_hz=_positive(values, "rate_hz", GLOBAL["rate_hz"].default),
         publish_divisor=publish_divisor,
+        phase_divisor=phase_divisor,
         diagnostics_rate_hz=_positive(values, "diagnostics_rate_hz", GLOBAL["diagnostics_rate_hz"].default),
         markers=_flag(values, "markers"),
         input_timeout_s=_positive(values, "input_timeout_s", GLOBAL["input_timeout_s"].default),
@@ -307,6 +308,13 @@ def _positive(values: Mapping[str, Any], name: str, default: float) -> float:
     if not _is_number(value) or not 0.0 < float(value) < INF:
         raise ParameterError(name, value, "must be a finite number > 0")
     return float(value)
+
+
+def _divisor(values: Mapping[str, Any], name: str) -> int:
+    value = values.get(name, GLOBAL[name].default)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ParameterError(name, value, "must be an integer >= 1")
+    return value
 
 
 def _flag(values: Mapping[str, Any], name: str) -> bool:

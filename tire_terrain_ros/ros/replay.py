@@ -239,7 +239,7 @@ class _Offline:
     def __init__(self, cfg: NodeConfig, result: ReplayResult, starts: list[int], first_output_ns: int | None,
                  writer: Any) -> None:
         self.cfg = cfg
-        self.stepper = Stepper(cfg.wheels, cfg.rate_hz, cfg.publish_divisor)
+        self.stepper = Stepper(cfg.wheels, cfg.rate_hz, cfg.publish_divisor, cfg.phase_divisor)
         self.result = result
         self.writer = writer
         self.period_ns = Fraction(_NS) / Fraction(cfg.rate_hz)

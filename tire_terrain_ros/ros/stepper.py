@@ -152,12 +152,13 @@ class Schedule:
 
 @dataclass(frozen=True)
 class StepResult:
-    """One step run: index, time, whether its outputs are due, and the refused model groups."""
+    """One step run: index, time, whether its wrenches and its phases are due, and the refused model groups."""
 
     index: int
     time_ns: int
     publish: bool
     errors: tuple[KinematicsError, ...]
+    phases: bool = False
 
 
 class Stepper:
@@ -167,15 +168,18 @@ class Stepper:
         wheels: wheel configurations in the node's ``wheels`` order.
         rate_hz: model step rate; dt = 1 / rate_hz.
         publish_divisor: outputs are due every this many steps.
+        phase_divisor: the phases are due with every this many-th output.
     """
 
-    def __init__(self, wheels: Sequence[WheelSettings], rate_hz: float, publish_divisor: int = 1) -> None:
+    def __init__(self, wheels: Sequence[WheelSettings], rate_hz: float, publish_divisor: int = 1,
+                 phase_divisor: int = 1) -> None:
         self.wheels = [WheelInputs(w) for w in wheels]
         self.by_joint = {w.cfg.joint_name: w for w in self.wheels}
         self.by_name = {w.cfg.name: w for w in self.wheels}
         self.groups = self._build_groups()
         self.schedule = Schedule(rate_hz)
         self.publish_divisor = publish_divisor
+        self.phase_divisor = phase_divisor
         self.dropped = dict.fromkeys(m.DROP_REASONS, 0)  # drops that belong to no wheel
 
     def _build_groups(self) -> list[WheelGroup]:
@@ -285,7 +289,8 @@ class Stepper:
                 continue
             for wheel, kin in zip(group.wheels, kins):
                 wheel.commit(kin)
-        return StepResult(k, t_ns, k % self.publish_divisor == 0, tuple(errors))
+        return StepResult(k, t_ns, k % self.publish_divisor == 0, tuple(errors),
+                          k % (self.publish_divisor * self.phase_divisor) == 0)
 
     def outputs(self) -> list[tuple[WheelInputs, float, float, float, np.ndarray]]:
         """Per wheel in group order: (wheel, force_x_n, force_z_n, torque_y_nm, phase codes) of the last step."""
