@@ -197,10 +197,10 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False) -> i
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
 
     from .demo import DemoError, child_env, start_node, stop
     from .messages import diagnostic_values, stamp_ns
+    from .node import make_executor
 
     if duration_s < 5.0:
         raise ValueError(f"--duration {duration_s:g}: the node benchmark needs at least 5 s")
@@ -214,7 +214,7 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False) -> i
         context = Context()
         rclpy.init(context=context, domain_id=domain)
         node = rclpy.create_node("tire_terrain_bench_driver", context=context)
-        executor = SingleThreadedExecutor(context=context)
+        executor = make_executor(context)  # the node's: the driver's 4 kHz of wrenches take less of the CPU
         executor.add_node(node)
         diags: list[tuple[int, dict[str, str]]] = []
 

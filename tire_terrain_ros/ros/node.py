@@ -18,7 +18,8 @@ Outputs: the wrench of every wheel every ``publish_divisor`` steps; its spoke ph
 with every ``phase_divisor``-th wrench only (default 10: 100 Hz at 1 kHz steps). The
 phases are diagnostics, 1 kHz arrays of one byte per spoke per wheel cost more to
 publish than any consumer needs; set ``phase_divisor`` to 1 for a phase with every
-wrench. Both are published as CDR bytes written into per-wheel templates.
+wrench. Both are published as CDR bytes written into per-wheel templates, and the
+node runs on rclpy's events executor where rclpy has it (see :func:`make_executor`).
 
 Inputs: the latest valid message of each input is held. Between messages the
 positions advance with the held rates from the time the message was received (spin
@@ -48,8 +49,9 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.exceptions import InvalidTopicNameException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
@@ -490,6 +492,21 @@ def _default_bag_path() -> Path:
     return target
 
 
+def make_executor(context: Context | None = None) -> Executor:
+    """The node's executor: rclpy's events executor where this rclpy has it, else the single-threaded one.
+
+    At 1 kHz steps and some 2000 input messages a second the executor's own work per
+    callback dominates; the wait-set executor rebuilds and scans its wait set in Python
+    for every callback, the events executor queues ready entities in C++ (measured:
+    about a third of the CPU time per timer callback).
+    """
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
 def main(args: list[str] | None = None) -> int:
     """Run the node until SIGINT or SIGTERM; the recording is closed properly either way."""
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -502,7 +519,7 @@ def main(args: list[str] | None = None) -> int:
         except (ParameterError, RecordingError) as exc:
             rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {exc}")
             return 2
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         while rclpy.ok() and not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
