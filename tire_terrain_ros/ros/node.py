@@ -35,6 +35,7 @@ change of a wheel's spoke count is rejected (restart the node for that).
 """
 from __future__ import annotations
 
+import math
 import signal
 import sys
 import threading
@@ -87,6 +88,25 @@ class _Staleness:
     events: int = 0
 
 
+class _Throttle:
+    """At most one message per period [s] of the steady clock.
+
+    rclpy's ``throttle_duration_sec`` looks up its call site on every call (about 0.2 ms),
+    too much for a path that a bad input stream hits hundreds of times a second.
+    """
+
+    def __init__(self, period_s: float) -> None:
+        self.period_s = period_s
+        self._next = -math.inf
+
+    def due(self) -> bool:
+        now = time.monotonic()
+        if now < self._next:
+            return False
+        self._next = now + self.period_s
+        return True
+
+
 class _WheelPorts:
     """The ROS side of one wheel: its publishers, their message bytes and the staleness of its inputs."""
 
@@ -131,6 +151,7 @@ class TireTerrainNode(Node):
         self._last_bag = ""
         self._recorded: dict[str, tuple[type, QoSProfile]] = {}
         self._marker_pub: Any = None
+        self._drop_log, self._error_log = _Throttle(1.0), _Throttle(1.0)
         self._create_interfaces()
         self._step_timer = self.create_timer(self._stepper.schedule.dt_s, self._on_step)
         self._diag_timer = self.create_timer(1.0 / self._cfg.diagnostics_rate_hz, self._on_diagnostics,
@@ -195,7 +216,10 @@ class TireTerrainNode(Node):
     # -- inputs -----------------------------------------------------------------------
 
     def _now_ns(self) -> int:
-        return self.get_clock().now().nanoseconds
+        """The node's clock [ns]: sim time when it is active, else the system clock (as ``Clock.now``,
+        without building a ``Time``: this runs for every input and step)."""
+        clock = self.get_clock()
+        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
     def _on_input(self, topic: str, msg_type: type, data: bytes, handler: _Handler | None) -> None:
         now = self._now_ns()
@@ -212,8 +236,9 @@ class TireTerrainNode(Node):
 
     def _log_drops(self, drops: list[tuple[str | None, m.InputError]]) -> None:
         for wheel, exc in drops:
-            where = "" if wheel is None else f"wheel {wheel}: "
-            self.get_logger().warning(f"{where}dropped input, {exc}", throttle_duration_sec=1.0)
+            if self._drop_log.due():
+                where = "" if wheel is None else f"wheel {wheel}: "
+                self.get_logger().warning(f"{where}dropped input, {exc}")
 
     # -- stepping ---------------------------------------------------------------------
 
@@ -236,7 +261,9 @@ class TireTerrainNode(Node):
         if due > run:
             schedule.skip(due - run)
             stats.skipped_steps += due - run
-        deadline_check = not self._sim_time()  # sim time jumps with /clock: only the compute budget counts
+        # sim time jumps with /clock: only the compute budget counts; on the system clock the node's
+        # clock is time.time_ns(), read here without building a Time per step
+        deadline_check = not self._sim_time()
         for i in range(run):
             began = time.perf_counter()
             due_ns = self._step()
@@ -244,7 +271,7 @@ class TireTerrainNode(Node):
             stats.steps += 1
             stats.step_time_sum_s += wall
             stats.step_time_max_s = max(stats.step_time_max_s, wall)
-            late = deadline_check and self._now_ns() > due_ns + schedule.dt_ns
+            late = deadline_check and time.time_ns() > due_ns + schedule.dt_ns
             if wall > schedule.dt_s or late:
                 stats.overruns += 1
             elif i < run - 1:
@@ -255,7 +282,8 @@ class TireTerrainNode(Node):
         result = self._stepper.step()
         for exc in result.errors:
             self._stats.model_errors += 1
-            self.get_logger().error(f"model step refused: {exc}", throttle_duration_sec=1.0)
+            if self._error_log.due():
+                self.get_logger().error(f"model step refused: {exc}")
         if result.publish:
             self._publish_step(result.time_ns, result.phases)
         return result.time_ns
