@@ -122,6 +122,8 @@ def test_live_replay_drives_a_node_on_sim_time(golden: tuple[Path, Path], tmp_pa
     node = NodeProcess(params_file, domain, tmp_path / "node.log", tmp_path)
     try:
         wrenches = ros.collect(WrenchStamped, "/rear_left/contact_wrench", depth=5000)
+        # discovery first: started together with the replay's load, it can miss its first announcements
+        ros.spin_until(lambda: ros.node.count_publishers("/rear_left/contact_wrench") > 0, "the node's wrenches", 20.0)
         live = start_cli(["replay", str(bag), "--live", "--rate", "2", "--config", str(params_file)], domain, tmp_path)
         try:
             ros.spin_until(lambda: live.poll() is not None, "the live replay to end", 60.0)
