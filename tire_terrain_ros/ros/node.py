@@ -254,6 +254,9 @@ class TireTerrainNode(Node):
             if jumped:
                 stats.clock_jumps_back += 1
                 self.get_logger().warning("clock jumped back: model reset, inputs wait for new messages")
+            # the timer ticks on its own grid (its creation time + k period); restarted now, it ticks
+            # just after each step's due time instead of up to a period later
+            self._step_timer.reset()
             stepper.start(now, clock_jumped_back=jumped)
             return
         due = schedule.due(now)
