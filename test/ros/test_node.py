@@ -182,7 +182,8 @@ def test_lowered_hub_carries_the_static_load(ros: RosClient, start_node: Any) ->
     assert abs(last.wrench.torque.y) < 1e-6 * expected * tire.radius_m
     assert last.header.frame_id == "wheel_hub"
 
-    codes = ros.spin_until(lambda: phases and phases[-1], "a phase message")
+    seen = len(phases)  # phases go with every 10th wrench: take one from after the settled wrench
+    codes = ros.spin_until(lambda: len(phases) > seen + 1 and phases[-1], "a phase message")
     dim = codes.layout.dim[0]
     assert (dim.label, dim.size, dim.stride) == ("spoke", tire.spokes, tire.spokes)
     data = np.frombuffer(bytes(codes.data), dtype=np.uint8)
