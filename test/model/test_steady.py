@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from tire_terrain_ros.model import (INF, Phase, SpokeWheels, TireParams, critical_mu, free_rolling_slip_estimate,
@@ -123,14 +123,18 @@ def test_free_rolling_is_at_a_small_positive_slip():
        mu=st.floats(0.05, 1.5), depth=st.floats(0.005, 0.2), slip=st.floats(-2.0, 0.95),
        rigid=st.sampled_from(["none", "tyre", "terrain"]))
 def test_steady_power_balance(kwp, kwr, kfp, kfr, mu, depth, slip, rigid):
-    """GT R omega - NP U = dissipation >= 0 in steady rolling (eq. 3.35 per pass)."""
+    """GT R omega - NP U = dissipation >= 0 in steady rolling (eq. 3.35 per pass).
+
+    Stiffness ratios within a spring pair are kept to 1:100 (a radial tyre is ~1:10);
+    beyond, K_eff varies so fast along the patch that 801 points no longer resolve it.
+    """
+    assume(0.01 <= kwr / kwp <= 100 and 0.01 <= kfr / kfp <= 100)
     p = TireParams(radius_m=0.5, spokes=360, k_w_par=INF if rigid == "tyre" else kwp,
                    k_w_perp=INF if rigid == "tyre" else kwr, k_f_par=INF if rigid == "terrain" else kfp,
                    k_f_perp=INF if rigid == "terrain" else kfr, mu=mu)
     res = steady_rolling(p, depth * 0.5, slip, spin_rate_rad_s=3.0, n_points=801)
-    # quadrature error of the 801-point pass, relative to the power scale W R omega; stiffness ratios
-    # of several hundred (allowed here) make K_eff vary fast along the patch and need the 5e-4
-    scale = 5e-4 * abs(res.load_n) * 0.5 * 3.0 * (1 + abs(slip))
+    # quadrature error of the 801-point pass, relative to the power scale W R omega
+    scale = 2e-4 * abs(res.load_n) * 0.5 * 3.0 * (1 + abs(slip))
     assert res.dissipation_w >= -1e-6 * scale
     assert res.input_power_w == pytest.approx(res.dissipation_w, abs=scale)
     assert res.load_n > 0
