@@ -390,14 +390,7 @@ def replay_offline(bag: str | Path, config: str | None = None, out: str | Path |
     """
     from .recording import BagWriter
 
-    bag = Path(bag)
-    path = config_path(bag if bag.is_dir() else bag.parent, config)
-    try:
-        cfg = node_config(read_params_file(path))
-    except (ConfigError, ValueError) as exc:
-        raise ReplayError(f"configuration {path}: {exc}") from None
-    topics = bag_topics(bag)
-    table = routes(cfg)
+    bag, path, cfg, topics, table = _open(bag, config)
     outputs = {t for t, r in table.items() if r.kind in ("wrench", "phases") and t in topics}
     missing = [t for t, r in table.items() if r.kind == "wrench" and t not in topics]
     if missing:
@@ -485,14 +478,7 @@ def replay_live(bag: str | Path, config: str | None = None, rate: float = 1.0, c
 
     if not rate > 0.0:
         raise ReplayError(f"--rate must be > 0, got {rate}")
-    bag = Path(bag)
-    path = config_path(bag if bag.is_dir() else bag.parent, config)
-    try:
-        cfg = node_config(read_params_file(path))
-    except (ConfigError, ValueError) as exc:
-        raise ReplayError(f"configuration {path}: {exc}") from None
-    topics = bag_topics(bag)
-    table = routes(cfg)
+    bag, path, cfg, topics, table = _open(bag, config)
     wanted = {t: r for t, r in table.items() if r.kind in ("joint", "twist", "height")}
     inputs = {t: r for t, r in wanted.items() if t in topics}
     if not inputs:
@@ -586,3 +572,14 @@ def run(args: Any) -> int:
         return 2
     print(json.dumps(result.as_dict(), indent=2) if args.json else result.format())
     return 1 if result.max_rel > args.tolerance else 0
+
+
+def _open(bag: str | Path, config: str | None) -> tuple[Path, Path, Any, dict[str, str], dict[str, Any]]:
+    """The bag, its node configuration (file, parsed), its topics and the node's topic routes."""
+    bag = Path(bag)
+    path = config_path(bag if bag.is_dir() else bag.parent, config)
+    try:
+        cfg = node_config(read_params_file(path))
+    except (ConfigError, ValueError) as exc:
+        raise ReplayError(f"configuration {path}: {exc}") from None
+    return bag, path, cfg, bag_topics(bag), routes(cfg)
