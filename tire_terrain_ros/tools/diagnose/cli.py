@@ -90,10 +90,9 @@ def _diagnose(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Stand-alone entry: ``python -m tire_terrain_ros.tools.diagnose.cli diagnose ...``."""
-    parser = argparse.ArgumentParser(prog="tire-terrain")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return int(args.func(args))
+    from ..standalone import run as run_standalone
+
+    return run_standalone(register, argv)
 
 
 if __name__ == "__main__":
