@@ -8,8 +8,8 @@
 """
 from .contact import critical_mu, effective_stiffness, lemma3_delta, worst_spoke_angle
 from .params import INF, VARIANTS, ParameterError, TireParams
-from .steady import (LoadDeflection, SteadyRolling, free_rolling_slip_estimate, load_deflection,
-                     load_deflection_all_stick, load_deflection_rigid_tyre, steady_rolling, steady_state)
+from .loading import LoadDeflection, load_deflection, load_deflection_all_stick, load_deflection_rigid_tyre
+from .steady import SteadyRolling, free_rolling_slip_estimate, steady_rolling, steady_state
 from .wheel import KinematicsError, Phase, SpokeWheels, Substepping
 
 __all__ = [

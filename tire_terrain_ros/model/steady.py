@@ -12,20 +12,28 @@ from __future__ import annotations
 import dataclasses
 import os
 from dataclasses import dataclass
-from typing import Any, Mapping
+from types import ModuleType
+from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .contact import effective_stiffness
 from .effects import side_wedge_force
 from .kernel import kernels, resolve_backend
 from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
+from .loading import (LoadDeflection, critical_mu_of_angle, load_deflection, load_deflection_all_stick,
+                      load_deflection_rigid_tyre, slip_band)
+from .locked import locked_anchor, locked_penetration
 from .params import TireParams
 from .soil import wedge_direction, wedge_resistance
 
 Array = NDArray[np.float64]
+
+#: Vertical loading lives in :mod:`.loading`; its names stay importable from here.
+__all__ = ["FIELDS", "LoadDeflection", "SteadyRolling", "as_params", "critical_mu_of_angle",
+           "free_rolling_slip_estimate", "load_deflection", "load_deflection_all_stick", "load_deflection_rigid_tyre",
+           "param_arrays", "slip_band", "steady_rolling", "steady_state"]
 
 FIELDS = ("radius_m", "k_w_par", "k_w_perp", "k_f_par", "k_f_perp", "mu", "c1", "c2")
 
@@ -94,26 +102,7 @@ class SteadyRolling:
             return np.where(self.side_force_n != 0.0, -self.aligning_moment_nm / self.side_force_n, np.nan)
 
 
-def _locked_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array, travel_m: Array,
-                        tip_speed: Array) -> Array:
-    """Penetration a locked wheel's spoke sees after ``travel_m`` of forward travel since it locked.
-
-    It does not unload (no rut), and its anchor slid by the travel less its lag behind
-    the tip, the spring's stretch to the forward-slip bound, j = T - (tip - lo): the
-    slip sinkage under it follows j (a fixed point: a deeper dig lowers the bound).
-    """
-    mu = law.friction(np.inf, tip_speed) if law.shear or law.rate else law.mu
-    tip_x = law.radius * sin_phi
-    slip_travel = np.broadcast_to(travel_m, np.shape(geo))
-    for _ in range(6):
-        pen = np.maximum(geo - law.dug(slip_travel), 0.0)
-        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        with np.errstate(invalid="ignore"):  # inf - finite stays inf
-            slip_travel = np.maximum(travel_m - (tip_x - lo), 0.0)
-    return np.maximum(geo - law.dug(slip_travel), 0.0)
-
-
-def _compiled() -> Any:
+def _compiled() -> ModuleType | None:
     """The compiled kernels' module for the steady pass, or None (NumPy: Numba missing or
     ``TIRE_TERRAIN_BACKEND=numpy``)."""
     return kernels() if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) == "numba" else None
@@ -275,7 +264,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
         if law.history:
             pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel), 0.0)
             if locked.any():
-                pen = np.where(locked, _locked_penetration(law, geo, cos_phi, sin_phi, locked_travel, tip_speed=(
+                pen = np.where(locked, locked_penetration(law, geo, cos_phi, sin_phi, locked_travel, tip_speed=(
                     radius * omega)), pen)
         if j > 0 and law.history:
             # a rolling spoke dug or rutted out of contact touches again where the surface under it rises
@@ -297,7 +286,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
         mu = law.friction(np.where(locked, np.inf, shear_travel) if law.shear else None,
                           sliding_speed if law.rate else None)
         if locked.any():  # locked: every spoke held in full slide against the drag direction
-            drag_x, drag_y = _locked_anchor(law, cos_phi, sin_phi, pen, mu, travel, travel_y)
+            drag_x, drag_y = locked_anchor(law, cos_phi, sin_phi, pen, mu, travel, travel_y)
             anchor = np.where(locked, drag_x, anchor)
             if lateral:
                 anchor_y = np.where(locked, drag_y, anchor_y)
@@ -387,132 +376,12 @@ def _closed(law: SpokeLaw, shape: tuple[int, ...], radius: Array, delta: Array, 
                          overturning_moment_nm=tau_x)
 
 
-def _locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float, drag_x: Array,
-                   drag_y: Array) -> tuple[Array, Array]:
-    """Anchor (x, y) of a spoke in full slide against the unit drag direction: F_t = -mu F_z (drag_x, drag_y).
-
-    From F_x = K12 pi - K11 dx = -mu d_x (K22 pi - K12 dx): dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12),
-    the planar forward-slip bound for d = (1, 0); then F_y = -mu F_z d_y = c_y / s_lat. With the
-    non-linear terrain spring (resolved in the plane first, :mod:`.law`), the planar bound at the
-    friction mu |d_x| and the lateral force the disc leaves.
-    """
-    if not np.any(drag_y != 0.0):  # straight drag: the planar bound, operation for operation
-        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        return lo, np.zeros(np.shape(lo))
-    if law.nonlinear:
-        lo, hi = law.bounds(cos_phi, sin_phi, pen, mu * np.abs(drag_x))
-        anchor = np.where(drag_x >= 0.0, lo, hi)
-        normal = law.resolve(cos_phi, sin_phi, pen, anchor, np.ones(np.shape(anchor), dtype=bool),
-                             mu * np.abs(drag_x)).fz
-        return anchor, -mu * normal * drag_y * law.s_lat
-    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dx = pen * (k12 + mu * drag_x * k22) / (k11 + mu * drag_x * k12)
-    normal = k22 * pen - k12 * dx
-    return law.radius * sin_phi - dx, -mu * normal * drag_y * law.s_lat
-
-
-@dataclass(frozen=True)
-class LoadDeflection:
-    """Quasi-static vertical loading without rotation, per deflection."""
-
-    deflection_m: Array
-    load_n: Array
-    slip_share: Array  # share of the contact arc in slip
-    net_pull_n: Array  # horizontal force: zero by symmetry, kept as a check
-
-
-def load_deflection(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike,
-                    n_points: int = 801) -> LoadDeflection:
-    """Normal load W(delta) of the continuum when lowered vertically, stick and slip resolved.
-
-    By Lemma 1 and Corollary 2 a spoke's phase does not depend on the lowering
-    speed or depth, so its final state is the projection of C = P (its onset
-    point) onto the friction bounds at its final penetration. That holds for the
-    non-linear terrain spring of the sinkage exponent too (its bounds move away from
-    P monotonically with the depth), and the grousers' friction counts. Effects of
-    unloading or slip (rut, digging) do not act in a first pressing.
-    """
-    delta = np.asarray(deflection_m, dtype=float)
-    if isinstance(params, TireParams):
-        law = SpokeLaw.build([params], 1.0)
-        shape = delta.shape
-    else:
-        values = {k: np.asarray(v, dtype=float) for k, v in params.items()}
-        shape = np.broadcast_shapes(delta.shape, *(v.shape for v in values.values()))
-        law = SpokeLaw.from_arrays({k: np.broadcast_to(v, shape)[..., None] for k, v in values.items()})
-    radius = np.broadcast_to(np.asarray(law.radius)[..., 0] if np.ndim(law.radius) else law.radius, shape)
-    delta = np.broadcast_to(delta, shape)
-    if np.any(~(delta > 0.0)) or np.any(delta >= radius):
-        raise ValueError(f"deflection_m must be in (0, R): got {np.unique(delta)[:5]}")
-    eta = radius - delta
-    phi0 = np.arccos(eta / radius)
-    u = np.linspace(-1.0, 1.0, n_points)
-    phi = phi0[..., None] * u
-    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
-    r = radius[..., None]
-    pen = np.maximum(r * cos_phi - eta[..., None], 0.0)
-    tip_x = r * sin_phi
-    lo, hi = law.bounds(cos_phi, sin_phi, pen, law.mu)
-    anchor = np.minimum(np.maximum(tip_x, lo), hi)
-    slipping = np.abs(anchor - tip_x) > 1e-12 * r
-    res = law.resolve(cos_phi, sin_phi, pen, anchor, pen > 0.0, law.mu)
-    w = np.full(n_points, 1.0 / (n_points - 1))
-    w[[0, -1]] *= 0.5
-    arc = 2.0 * phi0
-    return LoadDeflection(deflection_m=np.asarray(delta), load_n=arc * (res.fz @ w),
-                          slip_share=slipping.mean(axis=-1), net_pull_n=arc * (res.fx @ w))
-
-
-def load_deflection_all_stick(params: TireParams, deflection_m: ArrayLike, order: int = 96) -> Array:
-    """W = ∫ K22(phi) (R cos phi - eta) dphi over the patch: the all-stick closed form.
-
-    Evaluated with Gauss-Legendre quadrature of ``order`` nodes, exact to
-    rounding for these smooth integrands.
-    """
-    delta = np.asarray(deflection_m, dtype=float)
-    radius = params.radius_m
-    phi0 = np.arccos((radius - delta) / radius)
-    x, wts = np.polynomial.legendre.leggauss(order)
-    phi = phi0[..., None] * x
-    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
-                                                                           "k_f_perp"))
-    _, _, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
-    pen = radius * np.cos(phi) - (radius - delta)[..., None]
-    return phi0 * ((k22 * pen) @ wts)
-
-
-def load_deflection_rigid_tyre(k_f_perp: float, radius_m: float, deflection_m: ArrayLike) -> Array:
-    """Eq. 3.53 integrated: W = 2 k_f⊥ R (sin phi0 - phi0 cos phi0) for k_w >> k_f."""
-    delta = np.asarray(deflection_m, dtype=float)
-    phi0 = np.arccos(1.0 - delta / radius_m)
-    return 2.0 * k_f_perp * radius_m * (np.sin(phi0) - phi0 * np.cos(phi0))
-
-
 def free_rolling_slip_estimate(radius_m: float, deflection_m: ArrayLike) -> Array:
     """s_f ≈ 1 - sin(phi0)/phi0 ≈ delta/(3R): the small positive slip of free rolling."""
     phi0 = np.arccos(1.0 - np.asarray(deflection_m, dtype=float) / radius_m)
     return 1.0 - np.sin(phi0) / phi0
 
 
-def slip_band(params: TireParams, phi: ArrayLike) -> NDArray[np.bool_]:
-    """Where a vertically loaded spoke slips: |K12(phi)| > mu K22(phi) (root manifold, eq. 3.45)."""
-    phi = np.asarray(phi, dtype=float)
-    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
-                                                                           "k_f_perp"))
-    _, k12, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
-    return np.abs(k12) > params.mu * k22
-
-
-def critical_mu_of_angle(params: TireParams, phi: ArrayLike) -> Array:
-    """mu at which a spoke at phi is on the stick/slip boundary in vertical loading: |K12|/K22."""
-    phi = np.asarray(phi, dtype=float)
-    sw_par, sw_perp, sf_par, sf_perp = (1.0 / getattr(params, k) for k in ("k_w_par", "k_w_perp", "k_f_par",
-                                                                           "k_f_perp"))
-    _, k12, k22 = effective_stiffness(np.cos(phi), np.sin(phi), sw_par, sw_perp, sf_par, sf_perp)
-    return np.abs(k12) / k22
-
-
-def as_params(values: Any) -> TireParams:
+def as_params(values: TireParams | Mapping[str, object]) -> TireParams:
     """Accept a TireParams or a mapping for it."""
     return values if isinstance(values, TireParams) else TireParams.from_mapping(values)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ..model import TireParams, critical_mu, load_deflection, steady_rolling
-from ..model.steady import critical_mu_of_angle
+from ..model.loading import critical_mu_of_angle
 
 
 def _pyplot():

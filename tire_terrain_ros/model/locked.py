@@ -1,0 +1,61 @@
+"""The locked wheel in steady state: every spoke in full slide against the drag (thesis section 3.2).
+
+A locked wheel (omega = 0) dragged along a unit direction holds each spoke in contact at
+its friction bound against the drag, so a spoke's state follows from its angle and its
+penetration alone; the slip-sinkage effects under it follow the wheel's travel since it
+locked. Used by the steady pass (:mod:`.steady`) for the locked rows.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .contact import effective_stiffness
+from .law import SpokeLaw
+
+Array = NDArray[np.float64]
+
+
+def locked_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array, travel_m: Array,
+                        tip_speed: Array) -> Array:
+    """Penetration a locked wheel's spoke sees after ``travel_m`` of forward travel since it locked.
+
+    It does not unload (no rut), and its anchor slid by the travel less its lag behind
+    the tip, the spring's stretch to the forward-slip bound, j = T - (tip - lo): the
+    slip sinkage under it follows j (a fixed point: a deeper dig lowers the bound).
+    """
+    mu = law.friction(np.inf, tip_speed) if law.shear or law.rate else law.mu
+    tip_x = law.radius * sin_phi
+    slip_travel = np.broadcast_to(travel_m, np.shape(geo))
+    for _ in range(6):
+        pen = np.maximum(geo - law.dug(slip_travel), 0.0)
+        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
+        with np.errstate(invalid="ignore"):  # inf - finite stays inf
+            slip_travel = np.maximum(travel_m - (tip_x - lo), 0.0)
+    return np.maximum(geo - law.dug(slip_travel), 0.0)
+
+
+
+def locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float, drag_x: Array,
+                   drag_y: Array) -> tuple[Array, Array]:
+    """Anchor (x, y) of a spoke in full slide against the unit drag direction: F_t = -mu F_z (drag_x, drag_y).
+
+    From F_x = K12 pi - K11 dx = -mu d_x (K22 pi - K12 dx): dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12),
+    the planar forward-slip bound for d = (1, 0); then F_y = -mu F_z d_y = c_y / s_lat. With the
+    non-linear terrain spring (resolved in the plane first, :mod:`.law`), the planar bound at the
+    friction mu |d_x| and the lateral force the disc leaves.
+    """
+    if not np.any(drag_y != 0.0):  # straight drag: the planar bound, operation for operation
+        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
+        return lo, np.zeros(np.shape(lo))
+    if law.nonlinear:
+        lo, hi = law.bounds(cos_phi, sin_phi, pen, mu * np.abs(drag_x))
+        anchor = np.where(drag_x >= 0.0, lo, hi)
+        normal = law.resolve(cos_phi, sin_phi, pen, anchor, np.ones(np.shape(anchor), dtype=bool),
+                             mu * np.abs(drag_x)).fz
+        return anchor, -mu * normal * drag_y * law.s_lat
+    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        dx = pen * (k12 + mu * drag_x * k22) / (k11 + mu * drag_x * k12)
+    normal = k22 * pen - k12 * dx
+    return law.radius * sin_phi - dx, -mu * normal * drag_y * law.s_lat
