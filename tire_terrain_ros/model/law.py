@@ -38,17 +38,14 @@ from typing import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .disc import disc_return
 from .effects import Effects
+from .law3d import lateral_within, resolve_disc
 from .params import TireParams, tyre_mu_cap
+from .resolved import Resolved
 from .soil import excavation_depth, grouser_friction
+from .spring import nonlinear_bounds, resolve_nonlinear, terrain_solve
 
 Array = NDArray[np.float64]
-
-#: Newton iterations of the non-linear terrain spring stop at this relative step.
-_NEWTON_RTOL = 1e-15
-_NEWTON_MAX = 60
-
 
 def _column(values: list[float], shared: bool) -> Array | float:
     # one shared set: plain floats, which numpy combines fastest
@@ -250,9 +247,19 @@ class SpokeLaw:
             mu = mu * (1.0 + self.rate_friction * np.log1p(np.abs(tip_speed_m_s) / self.rate_friction_ref_m_s))
         return mu
 
+    def stiffness(self, cos_phi: Array, sin_phi: Array) -> tuple[Array, Array, Array, Array]:
+        """K(phi) of the linear law: (K11, K12, K22, s22), the series stiffness inverted from the summed
+        compliance s11 = a1 + d cos², s22 = a2 - d cos², s12 = d cos sin (the compiled ``kernel.law.stiffness``)."""
+        dcc = self.d * (cos_phi * cos_phi)
+        s11 = self.a1 + dcc
+        s22 = self.a2 - dcc
+        s12 = self.d * (cos_phi * sin_phi)
+        inv = 1.0 / (s11 * s22 - s12 * s12)
+        return s22 * inv, s12 * -inv, s11 * inv, s22
+
     def resolve(self, cos_phi: Array, sin_phi: Array, pen: Array, anchor: Array, contact: NDArray[np.bool_],
                 mu: Array | float | None = None, out: Array | None = None, anchor_y: Array | None = None,
-                out_fy: Array | None = None, held_energy: bool = True) -> "Resolved":
+                out_fy: Array | None = None, held_energy: bool = True) -> Resolved:
         """Place C by the return map and return forces and energies of the spokes.
 
         Args:
@@ -271,21 +278,16 @@ class SpokeLaw:
         """
         mu = self.mu if mu is None else mu
         if self.nonlinear:
-            res = self._resolve_nonlinear(cos_phi, sin_phi, pen, anchor, contact, mu, out)
-            return res if anchor_y is None else self._lateral_within(res, anchor_y, contact, mu, out_fy)
-        dcc = self.d * (cos_phi * cos_phi)
-        s11 = self.a1 + dcc
-        s22 = self.a2 - dcc
-        s12 = self.d * (cos_phi * sin_phi)
-        inv = 1.0 / (s11 * s22 - s12 * s12)
-        k11, k12, k22 = s22 * inv, s12 * -inv, s11 * inv
+            res = resolve_nonlinear(self, cos_phi, sin_phi, pen, anchor, contact, mu, out)
+            return res if anchor_y is None else lateral_within(self, res, anchor_y, contact, mu, out_fy)
+        k11, k12, k22, s22 = self.stiffness(cos_phi, sin_phi)
         k12_pen = k12 * pen
         k22_pen = k22 * pen
         tip_x = self.radius * sin_phi
         held = tip_x - anchor
         if anchor_y is not None:
-            return self._resolve_disc(held, pen, anchor, anchor_y, contact, mu, k11, k12, k12_pen, k22_pen, s22,
-                                      out, out_fy, held_energy)
+            return resolve_disc(self, held, pen, anchor, anchor_y, contact, mu, k11, k12, k12_pen, k22_pen, s22,
+                                out, out_fy, held_energy)
         e_held = ((k22_pen - k12 * held) * pen - (k12_pen - k11 * held) * held) * 0.5
         mu_k12 = mu * k12
         slope_f = k11 + mu_k12
@@ -312,137 +314,19 @@ class SpokeLaw:
         return Resolved(anchor=np.where(contact, moved, anchor), slip=moved - anchor, fx=fx, fz=fz,
                         e_held=e_hold, e_new=e_new)
 
-    def _resolve_disc(self, held: Array, pen: Array, anchor: Array, anchor_y: Array, contact: NDArray[np.bool_],
-                      mu: Array | float, k11: Array, k12: Array, k12_pen: Array, k22_pen: Array, s22: Array,
-                      out: Array | None, out_fy: Array | None, held_energy: bool = True) -> "Resolved":
-        """The 3-D law: trial force with C held, stick inside the disc |F_t| <= mu F_z, else slide."""
-        fx = k12_pen - k11 * held
-        fz = k22_pen - k12 * held
-        fy = anchor_y / self.s_lat
-        if out is None:
-            out = np.empty((4,) + np.shape(held))
-        if out_fy is None:
-            out_fy = np.empty(np.shape(held))
-        if held_energy:
-            np.multiply((fz * pen - fx * held + fy * anchor_y) * 0.5, contact, out=out[2, ...])
-        fx, fy, fz, dcx, dcy, iterations = disc_return(fx, fy, fz, 1.0 / k11, self.s_lat, k12, mu, pen / s22,
-                                                       contact, self.isotropic)
-        np.multiply(fx, contact, out=out[0, ...])
-        np.multiply(fz, contact, out=out[1, ...])
-        np.multiply(fy, contact, out=out_fy)
-        fx, fz, fy = out[0, ...], out[1, ...], out_fy
-        new_x, new_y = anchor + dcx, anchor_y + dcy
-        np.multiply(fz * pen - fx * (held - dcx) + fy * new_y, 0.5, out=out[3, ...])
-        return Resolved(anchor=new_x, slip=dcx, fx=fx, fz=fz, e_held=out[2, ...], e_new=out[3, ...],
-                        anchor_y=new_y, slip_y=dcy, fy=fy, iterations=iterations)
-
-    def _lateral_within(self, res: "Resolved", anchor_y: Array, contact: NDArray[np.bool_], mu: Array | float,
-                        out_fy: Array | None) -> "Resolved":
-        """The lateral spring on top of an in-plane resolve: it keeps at most sqrt((mu F_z)² - F_x²)."""
-        trial = anchor_y / self.s_lat
-        room = np.sqrt(np.maximum((np.minimum(mu, self.mu_cap) * res.fz) ** 2 - res.fx * res.fx, 0.0))
-        fy = np.clip(trial, -room, room) * contact
-        if out_fy is not None:
-            out_fy[...] = fy
-            fy = out_fy
-        new_y = np.where(contact, fy * self.s_lat, anchor_y)
-        half = 0.5 * self.s_lat
-        res.e_held[...] = res.e_held + half * trial * trial * contact
-        res.e_new[...] = res.e_new + half * fy * fy
-        res.anchor_y, res.slip_y, res.fy = new_y, new_y - anchor_y, fy
-        return res
-
-    def _resolve_nonlinear(self, cos_phi: Array, sin_phi: Array, pen: Array, anchor: Array,
-                           contact: NDArray[np.bool_], mu: Array | float, out: Array | None) -> "Resolved":
-        """The return map with the non-linear normal terrain spring (module docstring)."""
-        mu = np.minimum(mu, self.mu_cap)
-        dcc = self.d * (cos_phi * cos_phi)
-        s11 = self.a1 + dcc  # S_w + s_f∥ in x
-        t22 = self.sw_par - dcc  # the tyre's share of the normal compliance
-        s12 = self.d * (cos_phi * sin_phi)
-        tip_x = self.radius * sin_phi
-        held = tip_x - anchor
-        depth = np.maximum(pen, 0.0)
-        y_held = pen + s12 * held / s11
-        shape = np.broadcast_shapes(np.shape(held), np.shape(t22), np.shape(mu))
-        slopes = np.stack([np.broadcast_to(a, shape) for a in (t22 - mu * s12, t22 + mu * s12,
-                                                                t22 - s12 * s12 / s11)])
-        rhs = np.stack([np.broadcast_to(a, shape) for a in (depth, depth, np.abs(y_held))])
-        load, comp = self.terrain_solve(rhs, np.maximum(slopes, 0.0))
-        sign = np.sign(y_held)  # a held state may pull: the spring's odd extension, projected away below
-        fz_held, z_held = sign * load[2], sign * comp[2]
-        fx_held = -(held + s12 * fz_held) / s11
-        lo = tip_x - (mu * s11 - s12) * load[0]  # beta+ = 0: F = (-mu, 1) F_z
-        hi = tip_x + (mu * s11 + s12) * load[1]  # beta- = 0: F = (mu, 1) F_z
-        fwd, bwd = anchor < lo, anchor > hi
-        moved = np.minimum(np.maximum(anchor, lo), hi)
-        fz = np.where(fwd, load[0], np.where(bwd, load[1], fz_held))
-        fx = np.where(fwd, -mu * load[0], np.where(bwd, mu * load[1], fx_held))
-        z = np.where(fwd, comp[0], np.where(bwd, comp[1], z_held)) * contact
-        if out is None:
-            out = np.empty((4,) + shape)
-        np.multiply(fx, contact, out=out[0])
-        np.multiply(fz, contact, out=out[1])
-        np.multiply(self._energy(fx_held, fz_held, z_held, s11, s12, t22), contact, out=out[2])
-        out[3] = self._energy(out[0], out[1], z, s11, s12, t22)
-        return Resolved(anchor=np.where(contact, moved, anchor), slip=moved - anchor, fx=out[0], fz=out[1],
-                        e_held=out[2], e_new=out[3], z=z)
-
-    def _energy(self, fx: Array, fz: Array, z: Array, s11: Array, s12: Array, t22: Array) -> Array:
-        """V = ½ (s11 F_x² + 2 s12 F_x F_z + t22 F_z²) + F_z z / (n + 1): tyre, terrain tangential, terrain normal."""
-        return 0.5 * (s11 * fx * fx + 2.0 * s12 * fx * fz + t22 * fz * fz) + fz * z / (
-            np.asarray(self.sinkage_exponent) + 1.0)
-
     def terrain_solve(self, rhs: Array, slope: Array) -> tuple[Array, Array]:
-        """F >= 0 and z = terrain_coeff F^(1/n) with slope F + z = rhs (rhs, slope >= 0).
+        """F >= 0 and z = terrain_coeff F^(1/n) with slope F + z = rhs (:func:`.spring.terrain_solve`)."""
+        return terrain_solve(self, rhs, slope)
 
-        In x with F = x^q, z = c x^r (q = n, r = 1 for n >= 1; q = 1, r = 1/n below),
-        slope x^q + c x^r - rhs is convex and increasing, so Newton's method from the
-        smaller of the two one-term roots descends monotonically onto the root.
-        """
-        n = np.asarray(self.sinkage_exponent, dtype=float)
-        c = self.terrain_coeff
-        if n.ndim == 0:
-            q, r = (float(n), 1.0) if n >= 1.0 else (1.0, 1.0 / float(n))
-        else:
-            q, r = np.where(n >= 1.0, n, 1.0), np.where(n >= 1.0, 1.0, 1.0 / n)
-        unit_r = n.ndim == 0 and n >= 1.0
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            x = np.minimum((rhs / slope) ** (1.0 / q), (rhs / c) ** (1.0 / r))  # each term alone: above the root
-            x[~(rhs > 0.0)] = 0.0
-            grad = np.empty_like(x)
-            for _ in range(_NEWTON_MAX):
-                xq1 = x ** (q - 1.0)
-                xr1 = 1.0 if unit_r else x ** (r - 1.0)
-                np.multiply(q * slope, xq1, out=grad)
-                grad += r * c * xr1
-                step = np.divide(slope * xq1 * x + c * xr1 * x - rhs, grad, out=np.zeros_like(x), where=grad > 0.0)
-                x -= step
-                np.maximum(x, 0.0, out=x)
-                if not (np.abs(step) > _NEWTON_RTOL * x).any():
-                    break
-        return x ** q, c * x ** r
-
-    def compression(self, res: "Resolved") -> Array:
+    def compression(self, res: Resolved) -> Array:
         """Normal compression z of the terrain spring under the resolved force [m]."""
         return res.z if res.z is not None else self.sf_perp * res.fz
 
     def bounds(self, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float) -> tuple[Array, Array]:
         """Feasible interval [lo, hi] of the anchor x at penetration ``pen`` (±inf on an open side)."""
         if self.nonlinear:
-            mu = np.minimum(mu, self.mu_cap)
-            dcc = self.d * (cos_phi * cos_phi)
-            s11, t22, s12 = self.a1 + dcc, self.sw_par - dcc, self.d * (cos_phi * sin_phi)
-            depth = np.maximum(pen, 0.0)
-            shape = np.broadcast_shapes(np.shape(depth), np.shape(t22), np.shape(mu))
-            slopes = np.stack([np.broadcast_to(a, shape) for a in (t22 - mu * s12, t22 + mu * s12)])
-            load, _ = self.terrain_solve(np.stack([np.broadcast_to(depth, shape)] * 2), np.maximum(slopes, 0.0))
-            tip_x = self.radius * sin_phi
-            return tip_x - (mu * s11 - s12) * load[0], tip_x + (mu * s11 + s12) * load[1]
-        dcc = self.d * (cos_phi * cos_phi)
-        s11, s22, s12 = self.a1 + dcc, self.a2 - dcc, self.d * (cos_phi * sin_phi)
-        inv = 1.0 / (s11 * s22 - s12 * s12)
-        k11, k12, k22 = s22 * inv, -s12 * inv, s11 * inv
+            return nonlinear_bounds(self, cos_phi, sin_phi, pen, mu)
+        k11, k12, k22, _ = self.stiffness(cos_phi, sin_phi)
         slope_f, slope_b = k11 + mu * k12, k11 - mu * k12
         tip_x = self.radius * sin_phi
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -486,23 +370,6 @@ _LAW_EFFECTS = ("sinkage_exponent", "plastic_ratio", "slip_sinkage", "shear_leng
                 "rate_friction_ref_m_s", "bulldozing_n_m2", "excavation_depth_m", "excavation_scale_m",
                 "soil_wedge_weight_n_m3", "soil_wedge_cohesion_n_m2", "grouser_height_m", "grouser_count",
                 "side_wedge_n_m3")
-
-
-@dataclass
-class Resolved:
-    """Outcome of one return map: new anchor, its slip move, force, energies."""
-
-    anchor: Array
-    slip: Array
-    fx: Array
-    fz: Array
-    e_held: Array  # stored energy with C held (before slip) [J]
-    e_new: Array  # stored energy after slip [J]
-    z: Array | None = None  # normal terrain compression of the non-linear spring [m]; None: s_f⊥ F_z
-    anchor_y: Array | None = None  # 3-D only: C's y, its slip move, the lateral force
-    slip_y: Array | None = None
-    fy: Array | None = None
-    iterations: int = 0  # Newton iterations of the disc's return map (0: closed form)
 
 
 def spoke_scale(spokes: int) -> float:

@@ -10,7 +10,7 @@ import math
 
 from numba import njit
 
-from .law import _OPTS, A1, A2, D, MU_CAP, R, resolve_nonlinear
+from .law import _OPTS, MU_CAP, R, resolve_nonlinear, stiffness
 
 NEWTON_STEPS = 2
 STEP_TOLERANCE = 3e-5
@@ -86,15 +86,9 @@ def disc_return(fx, fy, fz, s_x, s_lat, k12, mu, n_inf, contact, isotropic):
 
 @njit(**_OPTS)
 def resolve_disc(cf, s_lat, isotropic, cos_phi, sin_phi, pen, anchor, anchor_y, contact, mu):
-    """One spoke of the linear law in 3-D (``SpokeLaw._resolve_disc``, no held energy):
+    """One spoke of the linear law in 3-D (``law3d.resolve_disc``, no held energy):
     (anchor, anchor_y, slip, slip_y, fx, fy, fz, e_new, iterations)."""
-    d = cf[D]
-    dcc = d * (cos_phi * cos_phi)
-    s11 = cf[A1] + dcc
-    s22 = cf[A2] - dcc
-    s12 = d * (cos_phi * sin_phi)
-    inv = 1.0 / (s11 * s22 - s12 * s12)
-    k11, k12, k22 = s22 * inv, s12 * -inv, s11 * inv
+    k11, k12, k22, s22 = stiffness(cf, cos_phi, sin_phi)
     k12_pen = k12 * pen
     k22_pen = k22 * pen
     held = cf[R] * sin_phi - anchor
@@ -113,7 +107,7 @@ def resolve_disc(cf, s_lat, isotropic, cos_phi, sin_phi, pen, anchor, anchor_y, 
 @njit(**_OPTS)
 def resolve_lateral_nonlinear(cf, s_lat, cos_phi, sin_phi, pen, anchor, anchor_y, contact, mu):
     """The non-linear law in 3-D: in-plane resolve, then the lateral spring within the friction left
-    (``SpokeLaw._lateral_within``): (anchor, anchor_y, slip, slip_y, fx, fy, fz, e_new, z)."""
+    (``law3d.lateral_within``): (anchor, anchor_y, slip, slip_y, fx, fy, fz, e_new, z)."""
     res = resolve_nonlinear(cf, cos_phi, sin_phi, pen, anchor, contact, mu)
     new_x, slip, fx, fz, e_new, z = res[0], res[1], res[2], res[3], res[5], res[6]
     trial = anchor_y / s_lat

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 from numba import njit
 
 from .layout import FREE, LEDGER, NOT_FINITE, SPOKE_STATE, STEPPED
@@ -98,15 +97,22 @@ def _energy_nl(fx, fz, z, s11, s12, t22, n):
 
 
 @njit(**_OPTS)
-def resolve_linear(cf, cos_phi, sin_phi, pen, anchor, contact, mu):
-    """One spoke of ``SpokeLaw.resolve`` (linear law): (anchor, slip, fx, fz, e_held, e_new)."""
+def stiffness(cf, cos_phi, sin_phi):
+    """K(phi) of the linear law at a spoke angle: (K11, K12, K22, s22), the series stiffness inverted from
+    the summed compliance s11 = a1 + d cos², s22 = a2 - d cos², s12 = d cos sin (as ``SpokeLaw.resolve``)."""
     d = cf[D]
     dcc = d * (cos_phi * cos_phi)
     s11 = cf[A1] + dcc
     s22 = cf[A2] - dcc
     s12 = d * (cos_phi * sin_phi)
     inv = 1.0 / (s11 * s22 - s12 * s12)
-    k11, k12, k22 = s22 * inv, s12 * -inv, s11 * inv
+    return s22 * inv, s12 * -inv, s11 * inv, s22
+
+
+@njit(**_OPTS)
+def resolve_linear(cf, cos_phi, sin_phi, pen, anchor, contact, mu):
+    """One spoke of ``SpokeLaw.resolve`` (linear law): (anchor, slip, fx, fz, e_held, e_new)."""
+    k11, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
     k12_pen = k12 * pen
     k22_pen = k22 * pen
     tip_x = cf[R] * sin_phi
@@ -129,7 +135,7 @@ def resolve_linear(cf, cos_phi, sin_phi, pen, anchor, contact, mu):
 
 @njit(**_OPTS)
 def resolve_nonlinear(cf, cos_phi, sin_phi, pen, anchor, contact, mu):
-    """One spoke of ``SpokeLaw._resolve_nonlinear``: (anchor, slip, fx, fz, e_held, e_new, z)."""
+    """One spoke of ``spring.resolve_nonlinear``: (anchor, slip, fx, fz, e_held, e_new, z)."""
     mu = min(mu, cf[MU_CAP])
     d = cf[D]
     n = cf[N_EXP]

@@ -5,7 +5,7 @@ written spoke by spoke in scalar form: the contact window, onset and exit
 interpolation, the return map (planar, or the friction disc of :mod:`.disc` in
 3-D; linear and the non-linear terrain spring), forces, torques, the energy
 ledger, damping and every effect of :mod:`..effects`. It follows the NumPy
-reference (``wheel._Window``) operation for operation, so both agree to
+reference (``window.ContactWindow``) operation for operation, so both agree to
 rounding (test/model/test_kernel.py checks 1e-12, phase for phase). Wheels are
 independent: the outer loop runs over wheels, the substeps within, the window's
 spokes innermost, on a per-wheel scratch of the window's width; nothing is
