@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .errors import DataError
-from .tables import SteadyTable
+from .containers import SteadyTable
 
 Number = float | np.ndarray
 

@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 from os import PathLike
-from typing import Any
 
 from ...errors import TireTerrainError
 
-_UNSET: Any = object()
+_UNSET = object()  # no value given (None is a value)
 
 
 class DataError(TireTerrainError, ValueError):
@@ -25,7 +24,7 @@ class DataError(TireTerrainError, ValueError):
         line: int | None = None,
         column: str | None = None,
         argument: str | None = None,
-        value: Any = _UNSET,
+        value: object = _UNSET,
     ) -> None:
         where: list[str] = []
         if path is not None:

@@ -1,23 +1,26 @@
-"""Containers for measured data, and the readers for a user's steady-state and load-deflection CSVs.
+"""The readers for a user's steady-state and load-deflection CSVs, into the tables of :mod:`.containers`.
 
-All columns are float numpy arrays in SI units (names end in the unit), read
-only, one entry per measurement. ``group`` labels the measurements that belong
-together (a test day, a trial, a mobility number) so fits can weight or split
-by it. CSV files are read with the ``csv`` module; failures raise
-:class:`DataError` naming the file, line, column and value.
+CSV files are read with the ``csv`` module; failures raise :class:`DataError`
+naming the file, line, column and value. The table types are importable from
+here too.
 """
 from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
+from .containers import LoadDeflectionTable, Meta, SteadyTable
 from .errors import DataError
+
+__all__ = ["DEFLECTION_UNITS_M", "LOAD_UNITS_N", "MAX_PLAUSIBLE_DEFLECTION_M", "MIN_ROWS", "STEADY_GROUPS",
+           "STEADY_LABELS", "STEADY_OPTIONAL", "STEADY_REQUIRED", "CsvRows", "LoadDeflectionTable", "Meta", "PathArg",
+           "SteadyTable", "is_steady_csv", "read_csv_rows", "read_load_deflection_csv", "read_steady_csv"]
 
 #: Deflection units accepted by :func:`read_load_deflection_csv` [m per unit].
 DEFLECTION_UNITS_M: dict[str, float] = {"m": 1.0, "mm": 1e-3, "in": 0.0254}
@@ -28,183 +31,7 @@ MAX_PLAUSIBLE_DEFLECTION_M = 1.0
 #: Fewest rows a load-deflection curve may have.
 MIN_ROWS = 3
 
-_UNITS = {
-    "slip_ratio": "1",
-    "load_n": "N",
-    "tractive_force_n": "N",
-    "sinkage_m": "m",
-    "gross_thrust_ratio": "1",
-    "net_pull_ratio": "1",
-    "deflection_m": "m",
-    "time_s": "s",
-}
-
 PathArg = str | PathLike[str]
-
-
-def _column(name: str, values: Any, n: int | None) -> np.ndarray:
-    """Return ``values`` as a read-only 1-D float array of length ``n``."""
-    arr = np.array(values, dtype=float)
-    if arr.ndim != 1:
-        raise DataError(f"must be 1-D, got shape {arr.shape}", column=name)
-    if n is not None and arr.shape[0] != n:
-        raise DataError(f"has {arr.shape[0]} entries, expected {n}", column=name)
-    arr.setflags(write=False)
-    return arr
-
-
-def _groups(group: Any, n: int) -> np.ndarray:
-    """Return the group labels as a read-only string array of length ``n``."""
-    arr = np.array([group] * n if isinstance(group, str) else group, dtype=str)
-    if arr.shape != (n,):
-        raise DataError(f"has shape {arr.shape}, expected ({n},)", column="group")
-    arr.setflags(write=False)
-    return arr
-
-
-def _mask(mask: Any, n: int) -> np.ndarray:
-    """Return a boolean mask or an index array, checked against length ``n``."""
-    sel = np.asarray(mask)
-    if sel.dtype == bool and sel.shape != (n,):
-        raise DataError(f"mask has shape {sel.shape}, expected ({n},)", argument="mask")
-    return sel
-
-
-class _Table:
-    """Shared behaviour: length, column look-up and row selection."""
-
-    _required: tuple[str, ...] = ()
-    _optional: tuple[str, ...] = ()
-
-    def __len__(self) -> int:
-        return int(getattr(self, self._required[0]).shape[0])
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        """Return a column by name, from the fields or from ``extra``."""
-        if name in self._required + self._optional + ("group",):
-            value = getattr(self, name)
-            if value is not None:
-                return value
-        extra = getattr(self, "extra", {})
-        if name in extra:
-            return extra[name]
-        raise KeyError(f"no column {name!r}; available: {', '.join(self.column_names())}")
-
-    def column_names(self) -> list[str]:
-        """Names of the columns present, fields first, then ``extra``."""
-        names = [n for n in self._required + self._optional if getattr(self, n) is not None]
-        return names + list(getattr(self, "extra", {}))
-
-    def _finish(self) -> None:
-        n = int(np.asarray(getattr(self, self._required[0])).shape[0])
-        for name in self._required:
-            object.__setattr__(self, name, _column(name, getattr(self, name), n))
-        for name in self._optional:
-            if getattr(self, name) is not None:
-                object.__setattr__(self, name, _column(name, getattr(self, name), n))
-        object.__setattr__(self, "group", _groups(getattr(self, "group"), n))
-        if hasattr(self, "extra"):
-            extra = {}
-            for key, values in self.extra.items():
-                arr = np.array(values)
-                if arr.shape != (n,):
-                    raise DataError(f"has shape {arr.shape}, expected ({n},)", column=key)
-                arr.setflags(write=False)
-                extra[key] = arr
-            object.__setattr__(self, "extra", extra)
-        present = {k: v for k, v in _UNITS.items() if k in self.column_names()}
-        object.__setattr__(self, "units", {**present, **dict(self.units)})
-
-    def subset(self, mask: Any):
-        """Return the rows selected by a boolean mask or an index array."""
-        sel = _mask(mask, len(self))
-        changes: dict[str, Any] = {"group": self.group[sel]}
-        for f in fields(self):  # type: ignore[arg-type]
-            value = getattr(self, f.name)
-            if f.name in self._required or (f.name in self._optional and value is not None):
-                changes[f.name] = value[sel]
-        if hasattr(self, "extra"):
-            changes["extra"] = {k: v[sel] for k, v in self.extra.items()}
-        return replace(self, **changes)  # type: ignore[type-var]
-
-
-@dataclass(frozen=True, eq=False)
-class SteadyTable(_Table):
-    """Steady-state wheel measurements, one row per operating point.
-
-    Attributes:
-        slip_ratio: longitudinal slip ratio s (+ driving) [-].
-        load_n: vertical load on the wheel [N].
-        tractive_force_n: net pull, terrain on wheel along the heading [N].
-        group: label per row (test day, mobility number, ...).
-        source: where the data came from (file path or generator).
-        units: unit per column name; filled in for the standard columns.
-        sinkage_m: sinkage of the wheel bottom, + down [m], if known.
-        gross_thrust_ratio: gross thrust / load [-], if known.
-        net_pull_ratio: net pull / load [-], if known.
-        deflection_m: tyre deflection [m], if known.
-        extra: further per-row columns by name (side force, spreads, ...).
-        meta: per-table facts (wheel geometry, caveats).
-    """
-
-    slip_ratio: np.ndarray
-    load_n: np.ndarray
-    tractive_force_n: np.ndarray
-    group: np.ndarray | str
-    source: str
-    units: Mapping[str, str] = field(default_factory=dict)
-    sinkage_m: np.ndarray | None = None
-    gross_thrust_ratio: np.ndarray | None = None
-    net_pull_ratio: np.ndarray | None = None
-    deflection_m: np.ndarray | None = None
-    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
-    meta: Mapping[str, Any] = field(default_factory=dict)
-
-    _required = ("slip_ratio", "load_n", "tractive_force_n")
-    _optional = ("sinkage_m", "gross_thrust_ratio", "net_pull_ratio", "deflection_m")
-
-    def __post_init__(self) -> None:
-        self._finish()
-
-    def subset(self, mask: Any) -> SteadyTable:
-        """Return the rows selected by a boolean mask or an index array."""
-        return super().subset(mask)
-
-
-@dataclass(frozen=True, eq=False)
-class LoadDeflectionTable(_Table):
-    """Vertical load against deflection (or sinkage), one row per sample.
-
-    Attributes:
-        deflection_m: deflection or sinkage, + into the terrain/tyre [m].
-        load_n: vertical load [N].
-        group: label per row (trial id, file stem).
-        source: where the data came from.
-        units: unit per column name; filled in for the standard columns.
-        time_s: sample time [s], if known (separates loading and unloading).
-        meta: per-table facts (body, offsets, caveats).
-    """
-
-    deflection_m: np.ndarray
-    load_n: np.ndarray
-    group: np.ndarray | str = ""
-    source: str = ""
-    units: Mapping[str, str] = field(default_factory=dict)
-    time_s: np.ndarray | None = None
-    meta: Mapping[str, Any] = field(default_factory=dict)
-
-    _required = ("deflection_m", "load_n")
-    _optional = ("time_s",)
-
-    def __post_init__(self) -> None:
-        self._finish()
-
-    def subset(self, mask: Any) -> LoadDeflectionTable:
-        """Return the rows selected by a boolean mask or an index array."""
-        return super().subset(mask)
-
-
-# --------------------------------------------------------------------- CSV
 
 
 @dataclass(frozen=True)
@@ -409,7 +236,7 @@ def read_steady_csv(path: PathArg, group_column: str | None = None) -> SteadyTab
     rows.require([c for c in STEADY_REQUIRED if not (millimetres and c == "sinkage_m")])
     if group_column is not None:
         rows.require([group_column])
-    extra: dict[str, Any] = {key: rows.floats(col) for col, key in STEADY_OPTIONAL.items() if col in rows.header}
+    extra: dict[str, np.ndarray] = {key: rows.floats(col) for col, key in STEADY_OPTIONAL.items() if col in rows.header}
     for col in STEADY_LABELS + ((group_column,) if group_column and group_column not in STEADY_LABELS else ()):
         if col in rows.header:
             extra[col] = rows.text(col)
