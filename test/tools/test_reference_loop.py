@@ -4,13 +4,14 @@ import pytest
 
 from tire_terrain_ros.model import INF, SpokeWheels, TireParams
 from tire_terrain_ros.model import law as law_module
-from tire_terrain_ros.tools.bench import Case, _kinematics, agreement
+from tire_terrain_ros.tools.bench import Case, agreement
+from tire_terrain_ros.tools.bench_timing import rolling_kinematics
 from tire_terrain_ros.tools.reference_loop import LoopWheels
 
 
 def run_both(p: TireParams, n: int, steps: int, case: Case) -> float:
     dt = 1e-3
-    kin = _kinematics(p, n, steps, case, dt)
+    kin = rolling_kinematics(p, n, steps, case, dt)
     start = kin[0, 4] - case.spin_rate_rad_s * dt
     loop, vec = LoopWheels(p, n), SpokeWheels(p, n)
     loop.reset(0.0, p.radius_m + 0.002, list(start))

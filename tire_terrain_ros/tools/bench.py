@@ -21,13 +21,13 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..model.kernel import available
 from ..model.params import TireParams
 from ..model.wheel import SpokeWheels
+from .bench_timing import Case, rolling_kinematics, time_block
 from .reference_loop import LoopWheels
 
 STEP_RATE_HZ = 1000.0
@@ -35,44 +35,13 @@ STEP_RATE_HZ = 1000.0
 TARGETS = {"4x360_us": 25.0, "4x360_vs_loop": 30.0, "16x1440_us": 200.0}
 
 
-@dataclass(frozen=True)
-class Case:
-    """One benchmark operating point: steady rolling at slip s and deflection delta (slip angle for 3-D)."""
-
-    deflection_m: float = 0.05
-    slip: float = 0.1
-    spin_rate_rad_s: float = 2.0
-    slip_angle_deg: float = 5.0
-
-
-def _kinematics(params: TireParams, n_wheels: int, steps: int, case: Case, dt: float,
-                slip_angle_rad: float = 0.0) -> np.ndarray:
-    """(steps, 6, N) end-of-step kinematics of steady rolling, wheels phase-shifted; (steps, 8, N)
-    with a slip angle (lateral position and velocity appended)."""
-    r = params.radius_m
-    speed = r * case.spin_rate_rad_s * (1.0 - case.slip)
-    t = dt * np.arange(1, steps + 1)[:, None]
-    shift = np.arange(n_wheels)[None, :] * 0.37  # wheels at different spin angles
-    ones = np.ones((steps, n_wheels))
-    rows = [speed * t * ones, (r - case.deflection_m) * ones, speed * ones, 0.0 * ones,
-            case.spin_rate_rad_s * t + shift, case.spin_rate_rad_s * ones]
-    if slip_angle_rad:
-        vy = -speed * math.tan(slip_angle_rad)  # alpha = atan2(-v_y, v_x)
-        rows += [vy * t * ones, vy * ones]
-    return np.stack(rows, axis=1)
-
-
 def _blocks(wheels: SpokeWheels, kin: np.ndarray, first: int, block: int, rounds: int, dt: float
             ) -> tuple[float, float]:
     """Best-block wall and CPU time of one step [s] over ``rounds`` blocks from step ``first``."""
     wall = cpu = math.inf
     for r in range(rounds):
-        begin = first + r * block
-        t0, c0 = time.perf_counter(), time.process_time()
-        for k in range(begin, begin + block):
-            wheels.step(dt, *kin[k])
-        wall = min(wall, (time.perf_counter() - t0) / block)
-        cpu = min(cpu, (time.process_time() - c0) / block)
+        w, c = time_block(wheels, kin, first + r * block, block, dt)
+        wall, cpu = min(wall, w), min(cpu, c)
     return wall, cpu
 
 
@@ -84,7 +53,7 @@ def time_steps(params: TireParams, n_wheels: int, case: Case, backend: str, slip
     under test, so a slow backend is timed without a slow warm-up.
     """
     dt = 1.0 / STEP_RATE_HZ
-    kin = _kinematics(params, n_wheels, warmup + block * rounds, case, dt, math.radians(slip_angle_deg))
+    kin = rolling_kinematics(params, n_wheels, warmup + block * rounds, case, dt, math.radians(slip_angle_deg))
     start_spin = kin[0, 4] - case.spin_rate_rad_s * dt
     lead = SpokeWheels(params, n_wheels, backend="auto" if not slip_angle_deg else backend)
     lead.reset(0.0, params.radius_m - case.deflection_m, start_spin)
@@ -100,7 +69,7 @@ def time_reference(params: TireParams, n_wheels: int, case: Case, steps: int = 5
     """Mean wall time of one loop step [s], and the largest force difference against
     the compiled model over the same steps from the same reset [relative]."""
     dt = 1.0 / STEP_RATE_HZ
-    kin = _kinematics(params, n_wheels, steps, case, dt)
+    kin = rolling_kinematics(params, n_wheels, steps, case, dt)
     start_spin = kin[0, 4] - case.spin_rate_rad_s * dt
     loop = LoopWheels(params, n_wheels)
     vec = SpokeWheels(params, n_wheels)

@@ -14,40 +14,26 @@ from __future__ import annotations
 import json
 import math
 import os
-import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..model.params import TireParams
 from ..model.wheel import SpokeWheels
+from .bench_timing import Case, rolling_kinematics, time_block
 
 STEP_RATE_HZ = 1000.0
 #: The target: the 3-D step within this factor of the planar step.
 TARGET_RATIO = 1.5
 
 
-@dataclass(frozen=True)
-class LateralCase:
-    """Operating point: steady rolling at slip ratio s (along the heading), slip angle alpha."""
-
-    deflection_m: float = 0.05
-    slip: float = 0.1
-    spin_rate_rad_s: float = 2.0
-    slip_angle_deg: float = 5.0
+#: The operating point (the 3-D step's slip angle included): the benchmarks' one case.
+LateralCase = Case
 
 
-def kinematics(params: TireParams, n_wheels: int, steps: int, case: LateralCase, slip_angle_rad: float,
+def kinematics(params: TireParams, n_wheels: int, steps: int, case: Case, slip_angle_rad: float,
                dt: float) -> np.ndarray:
     """(steps, 8, N) end-of-step kinematics (rows as ``KINEMATIC_FIELDS``), wheels phase-shifted."""
-    r = params.radius_m
-    vx = r * case.spin_rate_rad_s * (1.0 - case.slip)
-    vy = -vx * math.tan(slip_angle_rad)  # alpha = atan2(-vy, vx)
-    t = dt * np.arange(1, steps + 1)[:, None]
-    ones = np.ones((steps, n_wheels))
-    shift = np.arange(n_wheels)[None, :] * 0.37
-    return np.stack([vx * t * ones, (r - case.deflection_m) * ones, vx * ones, 0.0 * ones,
-                     case.spin_rate_rad_s * t + shift, case.spin_rate_rad_s * ones, vy * t * ones, vy * ones], axis=1)
+    return rolling_kinematics(params, n_wheels, steps, case, dt, slip_angle_rad, lateral_rows=True)
 
 
 def compare(params: TireParams, n_wheels: int, case: LateralCase = LateralCase(), warmup: int = 800,
@@ -69,11 +55,8 @@ def compare(params: TireParams, n_wheels: int, case: LateralCase = LateralCase()
     for r in range(rounds):
         start = warmup + r * block
         for name, (wheels, kin) in runs.items():
-            t0, c0 = time.perf_counter(), time.process_time()
-            for k in range(start, start + block):
-                wheels.step(dt, *kin[k])
-            best[name] = min(best[name], (time.perf_counter() - t0) / block)
-            cpu[name] = min(cpu[name], (time.process_time() - c0) / block)
+            wall, used = time_block(wheels, kin, start, block, dt)
+            best[name], cpu[name] = min(best[name], wall), min(cpu[name], used)
             if name == "lateral":
                 iterations = max(iterations, wheels.disc_iterations_last)
     lateral = runs["lateral"][0]
