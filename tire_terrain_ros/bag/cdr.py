@@ -18,7 +18,7 @@ import importlib
 import struct
 import sys
 from functools import lru_cache
-from typing import Any, Callable
+from typing import Any, Callable, TypeVar
 
 import numpy as np
 from rosidl_parser import definition as idl
@@ -35,10 +35,14 @@ _NUMERIC = {"float": "f", "double": "d", "int8": "b", "uint8": "B", "int16": "h"
 _OTHER = {"boolean": "?", "octet": "c", "char": "B"}
 _UNSUPPORTED = (idl.AbstractWString,)
 
+#: A field's value as the generated Python classes hold it: a number, string, array, sequence or nested
+#: message, of the type the message definition gives at run time (so no static type fits it).
+FieldValue = Any
 #: A decoder takes (buffer, position, byte order) and returns (value, new position).
-_Decode = Callable[[memoryview, int, str], tuple[Any, int]]
+_Decode = Callable[[memoryview, int, str], tuple[FieldValue, int]]
 #: An encoder appends a value to the output.
-_Encode = Callable[[Any, bytearray], None]
+_Encode = Callable[[FieldValue, bytearray], None]
+MsgT = TypeVar("MsgT")
 
 
 def _align(pos: int, size: int) -> int:
@@ -78,7 +82,7 @@ def _scalar_decoder(typename: str) -> _Decode:
     size = struct.calcsize(code)
     cached = {o: struct.Struct(o + code) for o in "<>"}
 
-    def decode(buf: memoryview, pos: int, order: str) -> tuple[Any, int]:
+    def decode(buf: memoryview, pos: int, order: str) -> tuple[FieldValue, int]:
         pos = _align(pos, size)
         (value,) = cached[order].unpack_from(buf, pos)
         if typename == "char":
@@ -102,7 +106,7 @@ def _string(buf: memoryview, pos: int, order: str) -> tuple[str, int]:
         raise CdrError(f"string at offset {pos} is not UTF-8 ({exc})") from None
 
 
-def _numeric_block(buf: memoryview, pos: int, order: str, code: str, count: int, fixed: bool) -> tuple[Any, int]:
+def _numeric_block(buf: memoryview, pos: int, order: str, code: str, count: int, fixed: bool) -> tuple[FieldValue, int]:
     size = struct.calcsize(code)
     if count:
         pos = _align(pos, size)
@@ -141,7 +145,7 @@ def _field_decoder(t: idl.AbstractType) -> _Decode:
     numeric = isinstance(value_type, idl.BasicType) and value_type.typename in _NUMERIC
     element = None if numeric else _element_decoder(value_type)
 
-    def decode(buf: memoryview, pos: int, order: str) -> tuple[Any, int]:
+    def decode(buf: memoryview, pos: int, order: str) -> tuple[FieldValue, int]:
         if fixed:
             count = t.size
         else:
@@ -166,7 +170,7 @@ def _decoder(cls: type) -> _Decode:
     fields = list(zip(names, (_field_decoder(t) for t in cls.SLOT_TYPES)))
     check = cls()._check_fields
 
-    def decode(buf: memoryview, pos: int, order: str) -> tuple[Any, int]:
+    def decode(buf: memoryview, pos: int, order: str) -> tuple[FieldValue, int]:
         msg = cls.__new__(cls)
         msg._check_fields = check
         for slot, field in fields:
@@ -176,7 +180,7 @@ def _decoder(cls: type) -> _Decode:
     return decode
 
 
-def deserialize(data: bytes | bytearray | memoryview, msg_class: type) -> Any:
+def deserialize(data: bytes | bytearray | memoryview, msg_class: type[MsgT]) -> MsgT:
     """The message of class ``msg_class`` encoded in the CDR bytes ``data``.
 
     Raises:
@@ -204,7 +208,7 @@ def _scalar_encoder(typename: str) -> _Encode:
     size = struct.calcsize(code)
     packer = struct.Struct("<" + code)
 
-    def encode(value: Any, out: bytearray) -> None:
+    def encode(value: FieldValue, out: bytearray) -> None:
         _pad(out, size)
         out.extend(packer.pack(ord(value) if typename == "char" and isinstance(value, str) else value))
     return encode
@@ -240,7 +244,7 @@ def _field_encoder(t: idl.AbstractType) -> _Encode:
     code = _NUMERIC.get(value_type.typename) if isinstance(value_type, idl.BasicType) else None
     element = None if code else _element_encoder(value_type)
 
-    def encode(value: Any, out: bytearray) -> None:
+    def encode(value: FieldValue, out: bytearray) -> None:
         count = len(value)
         if fixed and count != t.size:
             raise CdrError(f"fixed array of {t.size} holds {count} elements")
@@ -264,13 +268,13 @@ def _encoder(cls: type) -> _Encode:
     names = [f"_{name}" for name in cls.get_fields_and_field_types()]
     fields = list(zip(names, (_field_encoder(t) for t in cls.SLOT_TYPES)))
 
-    def encode(msg: Any, out: bytearray) -> None:
+    def encode(msg: object, out: bytearray) -> None:
         for slot, field in fields:
             field(getattr(msg, slot), out)
     return encode
 
 
-def serialize(msg: Any) -> bytes:
+def serialize(msg: object) -> bytes:
     """The CDR bytes (little endian, padded to a multiple of 4) of the message ``msg``.
 
     Raises:

@@ -6,10 +6,10 @@ import os
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import yaml
 
+from ..jsontypes import JSONObject
 from .errors import RecordingError
 
 __all__ = ["METADATA_FILE", "METADATA_VERSION", "TMP_SUFFIXES", "FileInfo", "TopicInfo", "bag_info", "read_metadata",
@@ -27,7 +27,7 @@ class TopicInfo:
 
     name: str
     type_name: str
-    qos: list[dict[str, Any]]
+    qos: list[JSONObject]
     type_hash: str
     count: int = 0
     serialization_format: str = "cdr"
@@ -44,7 +44,7 @@ class FileInfo:
 
 
 def bag_info(files: Sequence[FileInfo], topics: Iterable[TopicInfo],
-             custom_data: Mapping[str, str] | None, distro: str) -> dict[str, Any]:
+             custom_data: Mapping[str, str] | None, distro: str) -> JSONObject:
     """The ``rosbag2_bagfile_information`` mapping of metadata.yaml (version 9)."""
     starts = [f.start_ns for f in files if f.start_ns is not None]
     start = min(starts, default=0)
@@ -78,7 +78,7 @@ def bag_info(files: Sequence[FileInfo], topics: Iterable[TopicInfo],
     }
 
 
-def write_metadata(bag_dir: Path, info: dict[str, Any]) -> None:
+def write_metadata(bag_dir: Path, info: JSONObject) -> None:
     """Replace ``metadata.yaml`` atomically, so a crash never leaves half a file."""
     text = yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False)
     tmp = bag_dir / f".{METADATA_FILE}.tmp"
@@ -89,7 +89,7 @@ def write_metadata(bag_dir: Path, info: dict[str, Any]) -> None:
         raise RecordingError(f"cannot write {bag_dir / METADATA_FILE}: {exc}") from exc
 
 
-def read_metadata(bag_dir: Path) -> dict[str, Any]:
+def read_metadata(bag_dir: Path) -> JSONObject:
     """The bag information of ``bag_dir``, or an empty dict when absent or unreadable."""
     with contextlib.suppress(OSError, yaml.YAMLError, AttributeError, TypeError):
         info = yaml.safe_load((bag_dir / METADATA_FILE).read_text(encoding="utf-8"))
@@ -102,7 +102,7 @@ def ros_distro() -> str:
     return os.environ.get("ROS_DISTRO") or "jazzy"
 
 
-def rosbag2_record(info: dict[str, Any]) -> dict[str, dict[str, str]]:
+def rosbag2_record(info: JSONObject) -> dict[str, dict[str, str]]:
     """The ``rosbag2`` metadata record rosbag2 writes into every MCAP file."""
     return {"rosbag2": {"serialized_metadata": yaml.safe_dump(info, sort_keys=False),
                         "ROS_DISTRO": info["ros_distro"]}}

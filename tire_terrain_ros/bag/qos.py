@@ -7,19 +7,43 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Mapping
-from typing import Any
+from typing import Protocol
 
 import yaml
 
-__all__ = ["dump_qos", "load_qos", "qos_to_dict"]
+from ..jsontypes import JSONObject
+
+__all__ = ["QosProfile", "dump_qos", "load_qos", "qos_to_dict"]
 
 
-def _duration_dict(duration: Any) -> dict[str, int]:
+class _Duration(Protocol):
+    nanoseconds: int
+
+
+class _Policy(Protocol):
+    name: str
+
+
+class QosProfile(Protocol):
+    """The fields of an ``rclpy.qos.QoSProfile`` a bag records (named here, so this layer needs no rclpy)."""
+
+    history: _Policy
+    depth: int
+    reliability: _Policy
+    durability: _Policy
+    deadline: _Duration
+    lifespan: _Duration
+    liveliness: _Policy
+    liveliness_lease_duration: _Duration
+    avoid_ros_namespace_conventions: bool
+
+
+def _duration_dict(duration: _Duration) -> dict[str, int]:
     ns = int(duration.nanoseconds)
     return {"sec": ns // 10**9, "nsec": ns % 10**9}
 
 
-def qos_to_dict(profile: Any) -> dict[str, Any]:
+def qos_to_dict(profile: QosProfile | Mapping[str, object]) -> JSONObject:
     """Convert an ``rclpy.qos.QoSProfile`` to rosbag2's version-9 ``offered_qos_profiles`` entry.
 
     A mapping is taken as already converted and returned as a plain dict.
@@ -39,12 +63,12 @@ def qos_to_dict(profile: Any) -> dict[str, Any]:
     }
 
 
-def dump_qos(profiles: list[dict[str, Any]]) -> str:
+def dump_qos(profiles: list[JSONObject]) -> str:
     """The YAML text of a channel's ``offered_qos_profiles`` metadata."""
     return yaml.safe_dump(profiles, sort_keys=False).strip() if profiles else "[]"
 
 
-def load_qos(text: str) -> list[dict[str, Any]]:
+def load_qos(text: str) -> list[JSONObject]:
     """Profiles from a channel's ``offered_qos_profiles`` text; ``[]`` when absent or unreadable."""
     with contextlib.suppress(yaml.YAMLError):
         loaded = yaml.safe_load(text) if text else []

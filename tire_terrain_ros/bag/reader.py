@@ -11,12 +11,14 @@ import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 import yaml
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
+from mcap.summary import Summary
 
+from ..jsontypes import JSONObject
 from . import cdr
 from .errors import CdrError, ReaderError
 from .mcapfile import MAGIC
@@ -64,7 +66,7 @@ def _check_complete(path: Path, head: bytes, tail: bytes) -> None:
         )
 
 
-def _open_summary(path: Path, stream: Any) -> tuple[SeekingReader, Any]:
+def _open_summary(path: Path, stream: IO[bytes]) -> tuple[SeekingReader, Summary | None]:
     size = stream.seek(0, os.SEEK_END)
     stream.seek(max(size - len(MAGIC), 0))
     tail = stream.read()
@@ -159,7 +161,7 @@ class Channel:
 
     topic: str
     type_name: str
-    qos: list[dict[str, Any]]
+    qos: list[JSONObject]
 
 
 def write_order(bag: str | os.PathLike[str], topics: set[str] | None = None) -> Iterator[tuple[Channel, int, bytes]]:

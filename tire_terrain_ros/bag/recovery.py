@@ -10,12 +10,13 @@ from __future__ import annotations
 import os
 from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
 
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Chunk, DataEnd, Header, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, DataEnd, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
+from mcap.summary import Summary
 
+from ..jsontypes import JSONObject
 from .errors import RecordingError
 from .mcapfile import COMPRESSION, DEFAULT_CHUNK_SIZE, MAGIC, McapFile
 from .metadata import (METADATA_FILE, TMP_SUFFIXES, FileInfo, TopicInfo, bag_info, read_metadata, ros_distro,
@@ -25,7 +26,7 @@ from .qos import load_qos
 __all__ = ["recover"]
 
 
-def _intact_summary(path: Path) -> Any:
+def _intact_summary(path: Path) -> Summary | None:
     """The summary of a complete MCAP file, or ``None`` if the file is truncated."""
     with path.open("rb") as stream:
         stream.seek(0, os.SEEK_END)
@@ -58,7 +59,7 @@ def _topics_from_channels(channels: Iterable[Channel], schemas: Mapping[int, Sch
     return topics
 
 
-def _stream_records(path: Path) -> Iterator[Any]:
+def _stream_records(path: Path) -> Iterator[tuple[McapRecord, McapRecord]]:
     """Records of ``path`` up to the first broken one: chunks are taken whole or not at all."""
     with path.open("rb") as stream:
         size = os.fstat(stream.fileno()).st_size
@@ -135,7 +136,7 @@ def _rebuild(path: Path, custom_data: Mapping[str, str], distro: str) -> tuple[F
     return file_info, topics
 
 
-def _summary_stats(path: Path, summary: Any) -> tuple[FileInfo, list[TopicInfo]]:
+def _summary_stats(path: Path, summary: Summary) -> tuple[FileInfo, list[TopicInfo]]:
     stats = summary.statistics
     info = FileInfo(path.name, stats.message_count,
                      stats.message_start_time if stats.message_count else None,
@@ -145,7 +146,7 @@ def _summary_stats(path: Path, summary: Any) -> tuple[FileInfo, list[TopicInfo]]
     return info, topics
 
 
-def _recovery_targets(path: Path) -> tuple[Path | None, dict[str, Any], list[Path]]:
+def _recovery_targets(path: Path) -> tuple[Path | None, JSONObject, list[Path]]:
     """Bag folder (or ``None`` for a lone MCAP file), its old metadata, and its MCAP files."""
     if path.is_file():
         old = read_metadata(path.parent)

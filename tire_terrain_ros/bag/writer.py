@@ -18,14 +18,15 @@ import time
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import NoReturn
 
+from ..jsontypes import JSONObject
 from . import cdr
 from .errors import CdrError, MessageDefinitionError, RecordingError
 from .mcapfile import DEFAULT_CHUNK_SIZE, McapFile
 from .metadata import METADATA_FILE, TMP_SUFFIXES, TopicInfo, bag_info, ros_distro, rosbag2_record, write_metadata
 from .msgdefs import message_definition, normalize_type_name, type_hash
-from .qos import dump_qos, qos_to_dict
+from .qos import QosProfile, dump_qos, qos_to_dict
 
 __all__ = ["BagWriter"]
 
@@ -165,7 +166,7 @@ class BagWriter:
         if self._closed:
             raise RecordingError(f"bag {self._dir} is closed")
 
-    def _info(self) -> dict[str, Any]:
+    def _info(self) -> JSONObject:
         return bag_info([self._file.info], self._topics.values(), self._custom_data,
                          self._distro)
 
@@ -179,7 +180,8 @@ class BagWriter:
 
     # -- public API
 
-    def add_topic(self, topic: str, type_name: str, qos: Any = None) -> None:
+    def add_topic(self, topic: str, type_name: str,
+                  qos: QosProfile | Mapping[str, object] | Sequence[QosProfile | Mapping[str, object]] | None = None) -> None:
         """Declare a topic before writing to it.
 
         Args:
@@ -231,7 +233,7 @@ class BagWriter:
                                          channel_id=channel_id, msg_class=msg_class)
             write_metadata(self._dir, self._info())
 
-    def write(self, topic: str, msg: Any, log_time_ns: int) -> None:
+    def write(self, topic: str, msg: object, log_time_ns: int) -> None:
         """Serialize ``msg`` to CDR and append it to ``topic``.
 
         Args:

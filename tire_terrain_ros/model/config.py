@@ -21,11 +21,12 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import yaml
 
 from ..errors import TireTerrainError
+from ..jsontypes import JSON, JSONMapping
 from .params import ParameterError, TireParams
 
 TIRE_PREFIX = "tire."
@@ -36,9 +37,9 @@ class ConfigError(TireTerrainError, ValueError):
     """The parameter file cannot be read; the message names the file and key."""
 
 
-def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+def flatten(tree: JSONMapping, prefix: str = "") -> dict[str, JSON]:
     """Flatten nested mappings to dotted keys, as ROS 2 parameter files do."""
-    out: dict[str, Any] = {}
+    out: dict[str, JSON] = {}
     for key, value in tree.items():
         name = f"{prefix}{key}"
         if isinstance(value, Mapping):
@@ -48,7 +49,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def read_params_file(path: str | Path, node_name: str = "tire_terrain_node") -> dict[str, Any]:
+def read_params_file(path: str | Path, node_name: str = "tire_terrain_node") -> dict[str, JSON]:
     """Flat parameter dict of ``node_name`` (merged over ``/**``) from a params file.
 
     Raises:
@@ -63,7 +64,7 @@ def read_params_file(path: str | Path, node_name: str = "tire_terrain_node") -> 
         raise ConfigError(f"{path}: not valid YAML ({exc})") from None
     if not isinstance(doc, Mapping):
         raise ConfigError(f"{path}: expected a mapping of node names at the top level")
-    flat: dict[str, Any] = {}
+    flat: dict[str, JSON] = {}
     found = False
     for key in ("/**", node_name, "/" + node_name):
         section = doc.get(key)
@@ -75,7 +76,7 @@ def read_params_file(path: str | Path, node_name: str = "tire_terrain_node") -> 
     return flat
 
 
-def wheel_names(flat: Mapping[str, Any]) -> list[str]:
+def wheel_names(flat: Mapping[str, object]) -> list[str]:
     """The configured wheel names (``wheels`` parameter), default ``["wheel"]``."""
     names = flat.get("wheels", list(DEFAULT_WHEELS))
     if isinstance(names, str) or not names or not all(isinstance(n, str) and n for n in names):
@@ -85,7 +86,7 @@ def wheel_names(flat: Mapping[str, Any]) -> list[str]:
     return list(names)
 
 
-def tire_values(flat: Mapping[str, Any], wheel: str | None = None) -> dict[str, Any]:
+def tire_values(flat: Mapping[str, object], wheel: str | None = None) -> dict[str, object]:
     """Shared ``tire.*`` values with ``<wheel>.tire.*`` overrides, unprefixed."""
     values = {k[len(TIRE_PREFIX):]: v for k, v in flat.items() if k.startswith(TIRE_PREFIX)}
     if wheel is not None:
@@ -94,7 +95,7 @@ def tire_values(flat: Mapping[str, Any], wheel: str | None = None) -> dict[str, 
     return values
 
 
-def tire_params(flat: Mapping[str, Any], wheel: str | None = None) -> TireParams:
+def tire_params(flat: Mapping[str, object], wheel: str | None = None) -> TireParams:
     """Validated parameters of one wheel (or of the shared set).
 
     Raises:

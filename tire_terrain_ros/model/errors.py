@@ -1,15 +1,13 @@
 """Exceptions of the model layer."""
 from __future__ import annotations
 
-from typing import Any
-
 from ..errors import TireTerrainError
 
 
 class ParameterError(TireTerrainError, ValueError):
     """A model parameter is invalid; the message names it and its value."""
 
-    def __init__(self, name: str, value: Any, reason: str) -> None:
+    def __init__(self, name: str, value: object, reason: str) -> None:
         super().__init__(f"parameter '{name}' = {value!r}: {reason}")
         self.name = name
         self.value = value

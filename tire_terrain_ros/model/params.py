@@ -14,11 +14,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import MISSING, asdict, dataclass, field, fields, replace
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..jsontypes import JSONObject
 from .effects import Effects
 from .errors import ParameterError
 from .soil import grouser_friction
@@ -157,13 +158,13 @@ class TireParams:
         """Arc one spoke stands for, 2*pi/M [rad]."""
         return 2.0 * math.pi / self.spokes
 
-    def replace(self, **changes: Any) -> "TireParams":
+    def replace(self, **changes: object) -> "TireParams":
         """A validated copy with some fields changed."""
         return replace(self, **changes)
 
-    def to_mapping(self) -> dict[str, Any]:
+    def to_mapping(self) -> JSONObject:
         """Plain dict of the fields (with the variant), as a parameter file holds them."""
-        out: dict[str, Any] = {"variant": self.variant}
+        out: JSONObject = {"variant": self.variant}
         out.update(asdict(self))
         if not self.effects.active:
             del out["effects"]
@@ -173,7 +174,7 @@ class TireParams:
         return out
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "TireParams":
+    def from_mapping(cls, values: Mapping[str, object]) -> "TireParams":
         """Build from a mapping of field names, optionally with ``variant``.
 
         A variant forces its rigid stiffnesses to ``inf``; a finite value given for
@@ -221,7 +222,7 @@ def tyre_mu_cap(sw_par: ArrayLike, sw_perp: ArrayLike) -> NDArray[np.float64]:
         return np.where(diff > 0.0, np.sqrt(np.maximum(ratio * ratio - 1.0, 0.0)), np.inf)
 
 
-def _as_float(name: str, value: Any) -> float:
+def _as_float(name: str, value: object) -> float:
     if isinstance(value, bool):
         raise ParameterError(name, value, "must be a number")
     try:
@@ -230,7 +231,7 @@ def _as_float(name: str, value: Any) -> float:
         raise ParameterError(name, value, "must be a number") from None
 
 
-def _check_positive_finite(name: str, value: Any) -> None:
+def _check_positive_finite(name: str, value: object) -> None:
     v = _as_float(name, value)
     if not math.isfinite(v) or v <= 0.0:
         raise ParameterError(name, value, "must be finite and > 0")

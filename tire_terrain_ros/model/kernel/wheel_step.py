@@ -9,10 +9,13 @@ loaded) by :func:`warm` are the ones every step uses: nothing compiles inside a 
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numba
 import numpy as np
+from numpy.typing import NDArray
+
+from ..law import SpokeLaw
+from ..wheel import SpokeWheels
 
 from .layout import FREE, LEDGER, NOT_FINITE, SPOKE_STATE
 from .law import COEFFICIENTS, FLAGS, NCOEF, NSCRATCH, OPTS, RESULT, plan_step
@@ -24,8 +27,12 @@ __all__ = ["NUMBA_VERSION", "CompiledStep", "steady_sums", "warm"]
 
 NUMBA_VERSION: str = numba.__version__
 
+Array = NDArray[np.float64]
+#: The window's arrays handed to the wheels after a step: indices, (fx, fz, fy), (spring fx, fz, z, anchor z).
+WindowViews = tuple[NDArray[np.intp], tuple[Array, Array, Array | None], tuple[Array, Array, Array | None, Array]]
 
-def coefficient_table(law: Any, n_wheels: int) -> np.ndarray:
+
+def coefficient_table(law: SpokeLaw, n_wheels: int) -> np.ndarray:
     """(N, NCOEF) per-wheel coefficients of a ``SpokeLaw`` (floats or (N, 1) columns)."""
     table = np.empty((n_wheels, NCOEF))
     for k, name in enumerate(COEFFICIENTS):
@@ -33,7 +40,7 @@ def coefficient_table(law: Any, n_wheels: int) -> np.ndarray:
     return table
 
 
-def law_flags(law: Any) -> np.ndarray:
+def law_flags(law: SpokeLaw) -> np.ndarray:
     """The law's batch-level switches, in :data:`~.planar.FLAGS` order (int64, 0/1)."""
     values = {"nonlinear": law.nonlinear, "history": law.history, "terrain": law.history, "shear": law.shear,
               "rate": law.rate, "damped": law.damped, "bulldozes": law.bulldozes, "wedge": law.wedge,
@@ -51,7 +58,7 @@ class CompiledStep:
     """The compiled step of one :class:`~..wheel.SpokeWheels` (its law packed once)."""
 
     def __init__(self, n_wheels: int, spokes: int) -> None:
-        self._law: Any = None
+        self._law: SpokeLaw | None = None
         self._coef = np.empty((n_wheels, NCOEF))
         self._flags = np.zeros(len(FLAGS), dtype=np.int64)
         self._trig = trig_table(spokes)  # replaced by the wheels' own table on the first step
@@ -60,9 +67,9 @@ class CompiledStep:
         self._scratch = np.empty((NSCRATCH, spokes))
         self._idx = np.zeros((n_wheels, spokes), dtype=np.intp)
         self._win = np.zeros((7, n_wheels, spokes))
-        self._views: dict[tuple[int, bool, bool], tuple[Any, ...]] = {}
+        self._views: dict[tuple[int, bool, bool], WindowViews] = {}
 
-    def __call__(self, wheels: Any, values: np.ndarray, dt: float, cap: int) -> int:
+    def __call__(self, wheels: SpokeWheels, values: np.ndarray, dt: float, cap: int) -> int:
         """One step of ``wheels`` to the kinematics ``values`` ((6 or 8, N) or (6 or 8, 1), rows as
         ``KINEMATIC_FIELDS``; six rows: no lateral motion).
 
@@ -123,7 +130,7 @@ class CompiledStep:
         return code
 
 
-def steady_sums(law: Any, shape: tuple[int, ...], delta: np.ndarray, travel: np.ndarray, omega: np.ndarray,
+def steady_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, travel: np.ndarray, omega: np.ndarray,
                 n_points: int) -> dict[str, np.ndarray]:
     """The compiled planar rolling pass at every operating point of ``shape``: the integrals the
     caller's closing forms need, by name (:data:`~.steady.OUTPUTS`), each of ``shape``."""
