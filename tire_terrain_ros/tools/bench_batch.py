@@ -29,8 +29,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
+from ..jsontypes import JSONObject
 from .batch import Engine, Unit, open_client, run_units
 from .blind.suite import run_suite
 
@@ -63,7 +64,7 @@ def overhead(n: int, delay_s: float = 1e-3) -> dict[str, float]:
             "dask_per_task_s": dask.wall_s / n, "overhead_per_task_s": (dask.wall_s - serial.wall_s) / n}
 
 
-def suite_run(workers: int, count: int, seed: int, out: Path) -> dict[str, Any]:
+def suite_run(workers: int, count: int, seed: int, out: Path) -> JSONObject:
     load0, cpu0, t0 = _load(), _cpu_s(), time.perf_counter()
     s = run_suite(seed, count, out / f"w{workers}", workers, stream=io.StringIO())
     wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
@@ -136,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     same = all(r["answers"] == ref["answers"] for r in runs)
     say(f"  same verdict and named causes per case in every run: {'yes' if same else 'NO'}")
     one = next((r for r in runs if r["workers"] == 1), None)
-    result: dict[str, Any] = {"count": args.count, "seed": args.seed, "tiny": tiny, "runs": runs, "identical": same}
+    result: JSONObject = {"count": args.count, "seed": args.seed, "tiny": tiny, "runs": runs, "identical": same}
     if one is not None:
         for r in runs:
             if r["workers"] >= 1:

@@ -14,9 +14,10 @@ import glob
 import math
 import statistics
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence, TypedDict
 
 from ...errors import TireTerrainError
+from ...jsontypes import JSONObject
 from ..diagnose.run import run_diagnosis
 from ..diagnose.samples import QUANTITIES
 
@@ -82,7 +83,47 @@ def run_names(datasets: Sequence[Path]) -> list[str]:
     return names
 
 
-def diagnose_dataset(data: str, config: str, report_dir: str, options: dict[str, Any]) -> dict[str, Any]:
+class ComponentChange(TypedDict):
+    """One component's held-out error before and after the named effects, in one run."""
+
+    unit: str
+    heldout_rms_before: float | None
+    heldout_rms_after: float | None
+    pct_before: float | None
+    pct_after: float | None
+    ratio: float | None
+    worse: bool
+    reference_name: str | None
+
+
+class LeftStructure(TypedDict):
+    """Residual structure a run leaves: the component, the factor it follows, where, its Holm p-value."""
+
+    component: str
+    factor: str
+    where: str
+    p_holm: float
+
+
+class DatasetAnswer(TypedDict):
+    """The small summary one campaign unit returns (its full report is on disk)."""
+
+    data: str
+    config: str
+    verdict: str
+    named: list[str]
+    summary: str
+    components: dict[str, ComponentChange]
+    left: list[LeftStructure]
+    rows: int
+    kind: str
+    frame: str
+    elapsed_s: float
+    report: list[str]
+
+
+def diagnose_dataset(data: str, config: str, report_dir: str, options: dict[str, str | int | Sequence[str] | None]
+                     ) -> DatasetAnswer:
     """One unit: diagnose ``data`` against ``config``, write its report, return its small summary."""
     _, s, files = run_diagnosis(data, config, report_dir, progress=False, **options)
     comps = {q: {k: c.get(k) for k in ("unit", "heldout_rms_before", "heldout_rms_after", "pct_before", "pct_after",
@@ -104,14 +145,14 @@ def _median(vals: list[float]) -> float:
     return statistics.median(vals) if vals else math.nan
 
 
-def campaign_summary(names: Sequence[str], answers: Sequence[dict[str, Any] | None],
-                     errors: Sequence[str]) -> dict[str, Any]:
+def campaign_summary(names: Sequence[str], answers: Sequence[DatasetAnswer | None],
+                     errors: Sequence[str]) -> JSONObject:
     """What recurs across the runs: named effects with their per-component change, residual structure left."""
     done = [(n, a) for n, a in zip(names, answers) if a is not None]
     verdicts: dict[str, list[str]] = {}
     for n, a in done:
         verdicts.setdefault(a["verdict"], []).append(n)
-    effects: dict[str, dict[str, Any]] = {}
+    effects: dict[str, JSONObject] = {}
     for n, a in done:
         for e in a["named"]:
             eff = effects.setdefault(e, {"runs": [], "components": {}})
@@ -130,7 +171,7 @@ def campaign_summary(names: Sequence[str], answers: Sequence[dict[str, Any] | No
     for n, a in done:
         for f in a["left"]:
             left.setdefault((f["component"], f["factor"]), []).append({"run": n, "where": f["where"]})
-    per_component: dict[str, dict[str, Any]] = {}
+    per_component: dict[str, JSONObject] = {}
     for n, a in done:
         for q, c in a["components"].items():
             acc = per_component.setdefault(q, {"unit": c["unit"], "before": [], "after": [], "worse_in": [],
@@ -160,7 +201,7 @@ def _num(v: float | None) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v:.3g}"
 
 
-def format_campaign(c: dict[str, Any], rows: Sequence[tuple[str, dict[str, Any] | None, str]]) -> str:
+def format_campaign(c: JSONObject, rows: Sequence[tuple[str, DatasetAnswer | None, str]]) -> str:
     """The campaign as Markdown: one line per run, the recurring effects, the structure left, per component."""
     lines = [f"# Campaign: {c['diagnosed']} of {c['runs']} run(s) diagnosed", "", "## Runs", "",
              "| run | verdict | named | rows | time [s] |", "| --- | --- | --- | --- | --- |"]

@@ -11,7 +11,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
 from .options import add_batch_options, engine_from_args, progress_from_args
 
@@ -26,7 +26,7 @@ which residual structures recur and where; a dataset that fails is a failed row 
 error. Exit 0 when every dataset was diagnosed, 1 when some failed, 2 on a usage error."""
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``diagnose-batch`` to an argparse subparsers object."""
     p = subparsers.add_parser("diagnose-batch", help="diagnose a campaign of datasets or bags, one report each",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)

@@ -10,9 +10,12 @@ from __future__ import annotations
 import contextlib
 import os
 from dataclasses import dataclass
-from typing import Any, Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from ...errors import TireTerrainError
+
+if TYPE_CHECKING:  # Dask is optional: the serial path runs without it
+    from distributed import Client
 
 #: Times the scheduler re-runs a task whose worker died before it fails it (LocalCluster only).
 ALLOWED_FAILURES = 1
@@ -73,7 +76,7 @@ class Engine:
 
 
 @contextlib.contextmanager
-def open_client(engine: Engine) -> Iterator[Any]:
+def open_client(engine: Engine) -> Iterator[Client | None]:
     """A ``distributed.Client`` for ``engine`` (None for the serial path), closed on exit with its cluster.
 
     Raises:

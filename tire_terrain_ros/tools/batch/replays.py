@@ -9,8 +9,9 @@ from __future__ import annotations
 import glob
 import math
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
+from ...jsontypes import JSONObject
 from ..replay.offline import replay_offline
 from .run import BatchRun
 
@@ -42,7 +43,7 @@ def find_bags(spec: str) -> list[Path]:
     return out
 
 
-def replay_bag(bag: str, config: str | None, out: str, overwrite: bool) -> dict[str, Any]:
+def replay_bag(bag: str, config: str | None, out: str, overwrite: bool) -> JSONObject:
     """One task: replay ``bag`` offline into ``out``; the comparison as a dict with ``max_rel``."""
     result = replay_offline(bag, config, out, overwrite=overwrite)
     return {**result.as_dict(), "max_rel": result.max_rel, "max_abs": result.max_abs}

@@ -17,10 +17,30 @@ import time
 import traceback
 import uuid
 from dataclasses import dataclass, field
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence, TypedDict
 
+from ...jsontypes import JSONObject
 from .cluster import BatchError, Engine, open_client
 from .progress import TaskProgress
+
+if TYPE_CHECKING:  # Dask is optional: the serial path runs without it
+    from distributed import Client
+    from distributed.scheduler import Scheduler
+
+#: What a unit returns: whatever its function gives (a fit, a replay summary, a diagnosis); the batch only
+#: carries it back to the caller, so its type is the unit's own.
+UnitValue = Any
+
+
+class UnitResult(TypedDict):
+    """What :func:`execute` sends back from a worker for one unit."""
+
+    ok: bool
+    value: UnitValue
+    error: str
+    elapsed_s: float
+    worker: str
+    peak_rss_mib: float
 
 
 @dataclass(frozen=True)
@@ -28,8 +48,8 @@ class Unit:
     """One independent unit of work: ``fn(*args)``; ``fn`` a module-level function, ``args`` picklable."""
 
     name: str
-    fn: Callable[..., Any]
-    args: tuple[Any, ...] = ()
+    fn: Callable[..., UnitValue]
+    args: tuple[object, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -49,7 +69,7 @@ class Outcome:
 
     name: str
     ok: bool
-    value: Any
+    value: UnitValue
     error: str
     elapsed_s: float
     worker: str
@@ -72,7 +92,7 @@ def _where() -> str:
     return "this process"
 
 
-def execute(fn: Callable[..., Any], args: tuple[Any, ...]) -> dict[str, Any]:
+def execute(fn: Callable[..., UnitValue], args: tuple[object, ...]) -> UnitResult:
     """Run one unit; never raises (a unit that raises is returned as a failure with its error)."""
     t0 = time.perf_counter()
     try:
@@ -104,7 +124,7 @@ class BatchRun:
     def retried(self) -> list[Outcome]:
         return [o for o in self.outcomes if o.retries]
 
-    def values(self) -> list[Any]:
+    def values(self) -> list[UnitValue]:
         """The units' results in unit order (None for a failed unit)."""
         return [o.value for o in self.outcomes]
 
@@ -123,7 +143,7 @@ class BatchRun:
                 out[o.worker] = out.get(o.worker, 0) + 1
         return dict(sorted(out.items()))
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> JSONObject:
         """JSON-ready: engine, worker count, wall time, failures and retries, peak RSS per worker."""
         return {"name": self.name, "engine": self.engine, "workers": self.workers, "wall_s": self.wall_s,
                 "tasks": len(self.outcomes), "failed": [{"unit": o.name, "error": o.error} for o in self.failed],
@@ -149,12 +169,12 @@ class BatchRun:
         return "\n".join(lines)
 
 
-def _outcome(name: str, res: dict[str, Any], retries: int) -> Outcome:
+def _outcome(name: str, res: UnitResult, retries: int) -> Outcome:
     return Outcome(name, bool(res["ok"]), res["value"], res["error"], float(res["elapsed_s"]), res["worker"],
                    float(res["peak_rss_mib"]), retries)
 
 
-def _suspicious(keys: list[str], dask_scheduler: Any = None) -> dict[str, int]:
+def _suspicious(keys: list[str], dask_scheduler: Scheduler | None = None) -> dict[str, int]:
     """On the scheduler: how often each task's worker died under it (Dask's 'suspicious' count)."""
     out = {}
     for k in keys:
@@ -163,19 +183,19 @@ def _suspicious(keys: list[str], dask_scheduler: Any = None) -> dict[str, int]:
     return out
 
 
-def _retries(client: Any, keys: list[str]) -> dict[str, int]:
+def _retries(client: Client, keys: list[str]) -> dict[str, int]:
     try:
         return client.run_on_scheduler(_suspicious, keys)
     except Exception:  # noqa: BLE001 - a scheduler that refuses run_on_scheduler: retries not known, not fatal
         return {}
 
 
-def worker_count(client: Any) -> int:
+def worker_count(client: Client) -> int:
     return len(client.scheduler_info().get("workers", {}))
 
 
 def run_units(units: Sequence[Unit], engine: Engine = Engine(), name: str = "batch", progress: bool | None = None,
-              client: Any = None) -> BatchRun:
+              client: Client | None = None) -> BatchRun:
     """Run ``units`` on ``engine`` (or on an open ``client``); outcomes in unit order.
 
     Raises:
@@ -198,7 +218,7 @@ def run_units(units: Sequence[Unit], engine: Engine = Engine(), name: str = "bat
         return _run_dask(units, c, name, progress, engine.describe())
 
 
-def _slots(client: Any) -> int:
+def _slots(client: Client | None) -> int:
     """Tasks the cluster runs at once (its threads), at least 1."""
     try:
         return max(1, sum(client.nthreads().values()))
@@ -206,7 +226,7 @@ def _slots(client: Any) -> int:
         return 1
 
 
-def _run_dask(units: list[Unit], client: Any, name: str, progress: bool | None, engine: str) -> BatchRun:
+def _run_dask(units: list[Unit], client: Client, name: str, progress: bool | None, engine: str) -> BatchRun:
     """Keep as many tasks in flight as the cluster has threads, so a worker only ever holds the unit it runs.
 
     Were more queued on a worker, a unit that kills it would make the units waiting behind it count as

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
 from ..standalone import run
 
@@ -27,7 +27,7 @@ def _demo(args: argparse.Namespace) -> int:
     return run(args)
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``demo`` to the subparsers of the ``tire-terrain`` command."""
     p = subparsers.add_parser("demo", help="run the node with a single-wheel test rig over DDS: drop, roll, "
                                            "slip sweep; bag, summary table and plots")

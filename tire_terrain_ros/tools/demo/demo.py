@@ -17,17 +17,19 @@ import subprocess
 import sys
 import tempfile
 import time
+from argparse import Namespace
 from pathlib import Path
-from typing import Any
+from typing import Mapping, TypedDict
 
 import numpy as np
 import yaml
 
 from ...bag import read_messages
-from ...model import Phase, steady_rolling
+from ...jsontypes import JSON, JSONObject
+from ...model import Phase, TireParams, steady_rolling
 from ...model.config import read_params_file, wheel_names
 from ...ros.messages import PHASE_RGB, diagnostic_values, stamp_ns
-from ...ros.node_params import node_config
+from ...ros.node_params import NodeConfig, node_config
 from .processes import DemoError, child_env, start_node, stop
 
 #: Share of a plateau at its start left out of the averages (the transient).
@@ -43,9 +45,9 @@ def _tail(path: Path, lines: int = 15) -> str:
         return "(no log)"
 
 
-def nest(flat: dict[str, Any]) -> dict[str, Any]:
+def nest(flat: Mapping[str, JSON]) -> JSONObject:
     """Dotted parameter names back to a nested parameter tree; numbers written as text become numbers."""
-    tree: dict[str, Any] = {}
+    tree: JSONObject = {}
     for key, value in flat.items():
         *parents, leaf = key.split(".")
         node = tree
@@ -55,7 +57,7 @@ def nest(flat: dict[str, Any]) -> dict[str, Any]:
     return tree
 
 
-def demo_params(config: Path, bag: Path) -> dict[str, Any]:
+def demo_params(config: Path, bag: Path) -> JSONObject:
     """The config's parameters for the first wheel alone (the rig has one), recording to ``bag``,
     the hub height from ``<wheel>/hub_pose``, the phases with every wrench (for the phase plot)."""
     flat = read_params_file(config)
@@ -70,7 +72,7 @@ def demo_params(config: Path, bag: Path) -> dict[str, Any]:
 # -- the run ----------------------------------------------------------------------------
 
 
-def run(args: Any) -> int:
+def run(args: Namespace) -> int:
     """The ``demo`` command."""
     try:
         return _run(Path(args.config), args.name or time.strftime("demo_%Y%m%d_%H%M%S"), float(args.duration),
@@ -142,7 +144,29 @@ def _run(config: Path, name: str, duration_s: float, plots: bool, runs: Path, do
 # -- analysis ---------------------------------------------------------------------------
 
 
-def analyse(bag: Path, cfg: Any) -> dict[str, Any]:
+class DemoReport(TypedDict):
+    """What :func:`analyse` reads from a demo's bag: per-plateau rows and the first wheel's time series
+    (columns: time [ns] first; wrench: F_x, F_z [N], tau_y [N m]; joint: angle [rad], rate [rad/s];
+    twist: v_x [m/s]; pose: hub height [m]), spoke phase codes per phase message."""
+
+    wheel: str
+    tire: TireParams
+    plan: JSONObject
+    rows: list[dict[str, str | float]]
+    wrench: np.ndarray
+    joint: np.ndarray
+    twist: np.ndarray
+    pose: np.ndarray
+    phase_t: np.ndarray
+    codes: np.ndarray
+    node: dict[str, str]
+
+
+#: One sample of a time series as read from the bag: its time [ns] and values (a phase message's codes).
+Sample = tuple[float | np.ndarray, ...]
+
+
+def analyse(bag: Path, cfg: NodeConfig) -> DemoReport:
     """Time series of the first wheel and the per-plateau averages, from the bag and the rig plan."""
     import json
 
@@ -152,7 +176,7 @@ def analyse(bag: Path, cfg: Any) -> dict[str, Any]:
     topics = {f"/{t.lstrip('/')}": key for t, key in ((wheel.wrench_topic, "wrench"), (wheel.phase_topic, "phases"),
                                                       (cfg.joint_states_topic, "joint"), (wheel.twist_topic, "twist"),
                                                       (wheel.height_topic, "pose"))}
-    data: dict[str, list[Any]] = {k: [] for k in ("wrench", "phases", "joint", "twist", "pose")}
+    data: dict[str, list[Sample]] = {k: [] for k in ("wrench", "phases", "joint", "twist", "pose")}
     node_status: dict[str, str] = {}
     for topic, _, t, msg in read_messages(bag, [*topics, "/diagnostics"]):
         key = topics.get(topic)
@@ -174,7 +198,7 @@ def analyse(bag: Path, cfg: Any) -> dict[str, Any]:
         raise DemoError(f"{bag} holds no wrenches or joint states of {wheel.name}")
     begin, end = plan["t0_ns"], plan["segments"][-1]["end_ns"]  # the rig's schedule, not the hold after it
 
-    def during(rows: list[Any]) -> list[Any]:
+    def during(rows: list[Sample]) -> list[Sample]:
         return [r for r in rows if begin <= r[0] <= end]
     wrench, joint, twist, pose = (np.array(during(data[k]), dtype=float).reshape(-1, n)
                                   for k, n in (("wrench", 4), ("joint", 3), ("twist", 2), ("pose", 2)))
@@ -219,7 +243,7 @@ _COLUMNS = (("segment", "segment", "{}"), ("slip", "slip", "{:+.3f}"), ("load_n"
             ("model_npr", "model NPR", "{:+.3f}"), ("model_gtr", "model GTR", "{:+.3f}"))
 
 
-def report_text(report: dict[str, Any]) -> str:
+def report_text(report: DemoReport) -> str:
     """The summary: rig and node figures, one table row per slip plateau."""
     plan, node = report["plan"], report["node"]
     rig = next(w for w in plan["wheels"] if w["name"] == report["wheel"])
@@ -247,7 +271,7 @@ def report_text(report: dict[str, Any]) -> str:
 # -- plots ------------------------------------------------------------------------------
 
 
-def plot(report: dict[str, Any], out_dir: Path) -> list[Path]:
+def plot(report: DemoReport, out_dir: Path) -> list[Path]:
     """forces_vs_slip.png (against the model's steady curve) and spoke_phases.png (phases over time)."""
     import matplotlib
 
@@ -312,7 +336,7 @@ def plot(report: dict[str, Any], out_dir: Path) -> list[Path]:
     return [forces, phases]
 
 
-def _phase_image(report: dict[str, Any], columns: int = 1200) -> tuple[np.ndarray, float, np.ndarray]:
+def _phase_image(report: DemoReport, columns: int = 1200) -> tuple[np.ndarray, float, np.ndarray]:
     """(angle bins x time) phase codes of the spokes near the bottom, in the non-spinning hub frame."""
     codes, phase_t, joint = report["codes"], report["phase_t"], report["joint"]
     if not len(codes):

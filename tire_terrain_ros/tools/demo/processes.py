@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
-from typing import Any
 
 from ...errors import TireTerrainError
 
@@ -36,7 +35,7 @@ def start_node(params_file: Path, domain_id: int, log_path: Path,
                                 env=child_env(domain_id), stdout=log, stderr=subprocess.STDOUT)
 
 
-def stop(proc: subprocess.Popen[Any], timeout_s: float = 20.0) -> int:
+def stop(proc: subprocess.Popen[bytes], timeout_s: float = 20.0) -> int:
     """SIGINT, then SIGKILL if ``proc`` has not ended within ``timeout_s``; the exit code."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)

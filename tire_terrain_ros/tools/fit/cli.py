@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
 from ...model import VARIANTS, ParameterError
 from ...model.config import ConfigError, read_params_file, tire_values, wheel_names
@@ -40,7 +40,7 @@ HOLDOUT_HELP = ("rows to hold out: 'slip:-0.5,0.5' (within 0.01), 'slip:0.3..0.4
                 "'bn:30', 'deflection:0.01..0.02'; join criteria with ';'")
 
 
-def register(subparsers: Any) -> argparse.ArgumentParser:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> argparse.ArgumentParser:
     """Add the ``fit`` subcommand to an argparse subparsers object."""
     p = subparsers.add_parser("fit", help="fit the model to measured data (system identification)",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)

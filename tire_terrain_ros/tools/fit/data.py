@@ -16,7 +16,7 @@ that produce the rows are in :mod:`.sources`.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -103,7 +103,7 @@ class FitData:
     nuisance: Mapping[str, str]
     radius_m: float | None
     load_n: Array
-    base: Mapping[str, Any] = field(default_factory=dict)
+    base: Mapping[str, object] = field(default_factory=dict)
     covariate_name: str = ""
     group_name: str = "group"
     notes: tuple[str, ...] = ()
@@ -133,7 +133,7 @@ class FitData:
                        nuisance={g: k for g, k in self.nuisance.items() if g in groups})
 
 
-def finite_column(name: str, values: Any, rows: int, source: str) -> Array:
+def finite_column(name: str, values: ArrayLike, rows: int, source: str) -> Array:
     arr = np.asarray(values, dtype=float)
     if arr.shape != (rows,):
         raise DataError(f"has shape {arr.shape}, expected ({rows},)", path=source, column=name)

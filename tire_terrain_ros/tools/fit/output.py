@@ -17,10 +17,11 @@ from __future__ import annotations
 import math
 import os
 from pathlib import Path
-from typing import Any
+from typing import Mapping
 
 import yaml
 
+from ...jsontypes import JSON, JSONObject
 from ...model import VARIANTS
 from ...model.config import ConfigError, load_tire_params
 from .data import QUANTITIES, STIFFNESSES
@@ -103,10 +104,10 @@ def _overall_rms(result: FitResult) -> dict[str, tuple[float, int]]:
     return out
 
 
-def tire_section(result: FitResult, base_tire: dict[str, Any] | None = None) -> dict[str, Any]:
+def tire_section(result: FitResult, base_tire: Mapping[str, object] | None = None) -> JSONObject:
     """The ``tire`` mapping: variant, geometry, compliant stiffnesses, mu (and damping if set)."""
     p = result.params
-    tire: dict[str, Any] = {"variant": result.variant, "radius_m": _round(p.radius_m), "spokes": int(p.spokes)}
+    tire: JSONObject = {"variant": result.variant, "radius_m": _round(p.radius_m), "spokes": int(p.spokes)}
     for name in STIFFNESSES:
         if name not in VARIANTS[result.variant]:
             tire[name] = _round(getattr(p, name))
@@ -130,7 +131,7 @@ def write_params_file(result: FitResult, path: str | os.PathLike[str],
         ConfigError: unreadable base config, or the written file does not reproduce the fit.
     """
     path = Path(path)
-    doc: dict[str, Any] = {}
+    doc: JSON = {}
     if base_config is not None:
         try:
             doc = yaml.safe_load(Path(base_config).read_text()) or {}

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -31,7 +31,7 @@ _PARTNER = {"k_w_par": "k_f_par", "k_f_par": "k_w_par", "k_w_perp": "k_f_perp", 
 FIT_FD_STEP = 1e-5
 
 
-def base_params(variant: str, base: Mapping[str, Any], radius_m: float | None = None) -> TireParams:
+def base_params(variant: str, base: Mapping[str, object], radius_m: float | None = None) -> TireParams:
     """Starting parameter set of ``variant``: rigid side inf, compliant side from ``base``.
 
     A compliant stiffness missing (or inf) in ``base`` starts at its tyre/terrain
@@ -257,9 +257,9 @@ class FitProblem(BatchProblem):
                 out.setdefault(f"deflection[{g}]", 0.05 * self.base.radius_m)
         return out
 
-    def model_arrays(self, values: Mapping[str, Array]) -> dict[str, Any]:
+    def model_arrays(self, values: Mapping[str, Array]) -> dict[str, float | Array]:
         """Parameter arrays, shape (P, 1), for the steady pass and the load-deflection curve."""
-        out: dict[str, Any] = {"radius_m": float(self.base.radius_m)}
+        out: dict[str, float | Array] = {"radius_m": float(self.base.radius_m)}
         out.update({k: np.asarray(values[k], dtype=float)[:, None] for k in MODEL_NAMES})
         return out
 

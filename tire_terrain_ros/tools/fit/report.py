@@ -9,15 +9,20 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ...jsontypes import JSON, JSONObject
 from ...model import steady_rolling
 from ...model.steady import param_arrays
 from ..ident.frames import solve_deflection, thesis_slip
 from .output import format_estimate, provenance
 from .solve import Estimate, FitResult
+
+if TYPE_CHECKING:  # matplotlib loads only when a plot is drawn
+    from matplotlib.axes import Axes
+    from matplotlib.typing import ColorType
 
 LABELS = {"sinkage": "sinkage [m]", "load": "normal load W [N]", "net_pull": "net pull NP [N]",
           "gross_thrust": "gross thrust GT [N]", "gtr": "gross thrust ratio GTR [-]", "npr": "net pull ratio NPR [-]",
@@ -29,16 +34,16 @@ def _num(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
-def _estimate_dict(e: Estimate) -> dict[str, Any]:
+def _estimate_dict(e: Estimate) -> JSONObject:
     return {"name": e.name, "kind": e.kind, "unit": e.unit, "value": _num(e.value), "lower95": _num(e.lower95),
             "upper95": _num(e.upper95), "identified": e.identified, "at_bound": e.at_bound,
             "well_determined": e.well_determined}
 
 
-def summary_dict(result: FitResult) -> dict[str, Any]:
+def summary_dict(result: FitResult) -> JSONObject:
     """JSON-ready summary of the fit (inf and nan as null)."""
     v = result.validation
-    out: dict[str, Any] = {
+    out: dict[str, object] = {
         "date": result.date, "data": result.data.name, "source": result.data.source, "variant": result.variant,
         "free": list(result.free), "params": result.params.to_mapping(),
         "estimates": [_estimate_dict(e) for e in result.estimates],
@@ -62,7 +67,7 @@ def summary_dict(result: FitResult) -> dict[str, Any]:
     return _clean(out)
 
 
-def _clean(obj: Any) -> Any:
+def _clean(obj: object) -> JSON:
     """Recursively: floats that JSON cannot hold (inf, nan) -> None, numpy scalars -> Python."""
     if isinstance(obj, dict):
         return {str(k): _clean(v) for k, v in obj.items()}
@@ -177,7 +182,7 @@ def plot(result: FitResult, directory: str | Path) -> list[Path]:
     return out
 
 
-def _curve(ax: Any, result: FitResult, q: str, group: str, color: Any) -> None:
+def _curve(ax: Axes, result: FitResult, q: str, group: str, color: ColorType) -> None:
     """Model against slip: at the group's median fitted deflection, or (load frame) its median load."""
     data = result.problem.data
     sel = data.group == group

@@ -11,14 +11,14 @@ import math
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ...model import TireParams
 from .data import TRACTOR_LOAM, FitData, FitError
-from .sources import load_fit_data
+from .sources import DataSpec, load_fit_data
 from ..batch import BatchRun, Engine, Unit, run_units
 from .multistart import StartRun, best_start, make_problem, solve, solve_start, start_points
 from .problem import FitProblem, base_params
@@ -78,8 +78,8 @@ class FitResult:
         return {e.name: e.value for e in self.estimates}
 
 
-def fit(data: Any, variant: str, free: Sequence[str] | str | None = None, *, holdout: str | None = None,
-        kfold: int | None = None, fold_by: str = "auto", starts: int = 8, base: Mapping[str, Any] | None = None,
+def fit(data: DataSpec | Sequence[DataSpec], variant: str, free: Sequence[str] | str | None = None, *, holdout: str | None = None,
+        kfold: int | None = None, fold_by: str = "auto", starts: int = 8, base: Mapping[str, object] | None = None,
         n_points: int = 151, check_grid: bool = True, seed: int = 0, frame: str = "auto",
         group_column: str | None = None, engine: Engine | None = None, progress: bool | None = None) -> FitResult:
     """Fit the spoke model in one thesis variant to data, with validation.

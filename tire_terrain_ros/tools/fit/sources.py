@@ -9,7 +9,7 @@ from __future__ import annotations
 import re
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,12 +24,16 @@ from .data import (BRIXIUS_BN, BRIXIUS_SLIPS, CMU_COMPLIANCE_M_PER_N, CMU_PRESSI
                    PRESS_SIGMA_REL, QUANTITIES, ROVER_SAND, SIGMA_FLOOR, TRACTOR_LOAM, FitData, concat, finite_column)
 
 Array = NDArray[np.float64]
+#: What :func:`load_fit_data` resolves: a spec string ('cmu', 'brixius:bias', a CSV path, ...), a table or fit rows.
+DataSpec = str | FitData | SteadyTable | LoadDeflectionTable
+#: A keyword option passed on to :func:`from_steady_table` / :func:`from_load_deflection_table`.
+TableOption = str | float | bool | Mapping[str, object] | Mapping[str, float] | None
 
 
 def from_steady_table(table: SteadyTable, *, name: str | None = None, nuisance: str = "auto",
                       slip_convention: str = "cmu", sigma_floor: Mapping[str, float] | None = None,
                       compliance_m_per_n: float = 0.0, radius_m: float | None = None,
-                      base: Mapping[str, Any] | None = None, frame: str = "auto") -> FitData:
+                      base: Mapping[str, object] | None = None, frame: str = "auto") -> FitData:
     """Fit rows from a steady-state table.
 
     Where the table has a deflection or sinkage, the rows are fitted in a frame:
@@ -153,7 +157,7 @@ def _nuisance_kind(nuisance: str, has_depth: bool, is_deflection: bool) -> str:
 
 def from_load_deflection_table(table: LoadDeflectionTable, *, name: str | None = None, offset: bool = False,
                                bins: int | None = None, compliance_m_per_n: float = 0.0,
-                               radius_m: float | None = None, base: Mapping[str, Any] | None = None,
+                               radius_m: float | None = None, base: Mapping[str, object] | None = None,
                                sigma_floor: Mapping[str, float] | None = None) -> FitData:
     """Fit rows from a load-deflection curve (residual: load at the measured deflection).
 
@@ -221,8 +225,8 @@ def _bin_curve(defl: Array, load: Array, bins: int, floor: float, group: str) ->
     return np.array(d), np.array(w), np.array(s), np.full(len(d), group)
 
 
-def load_fit_data(spec: str | FitData | SteadyTable | LoadDeflectionTable | Sequence[Any], *, frame: str = "auto",
-                  group_column: str | None = None, **options: Any) -> FitData:
+def load_fit_data(spec: DataSpec | Sequence[DataSpec], *, frame: str = "auto", group_column: str | None = None,
+                  **options: TableOption) -> FitData:
     """Resolve a data specification to fit rows.
 
     Specs: 'cmu' (CMU smooth wheel, steady trials at slip angle 0, sinkage offset per

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Callable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -237,14 +237,14 @@ def estimates_at(problem: FitProblem, x: Array, st: _Stats) -> list[Estimate]:
     return out
 
 
-def derived_candidates(problem: FitProblem, scale_free: bool) -> list[tuple[str, str, str, Any]]:
+def derived_candidates(problem: FitProblem, scale_free: bool) -> list[tuple[str, str, str, Callable[[Array], float]]]:
     """(name, kind, unit, f(x)) of combinations that may be determined when parameters are not.
 
     Dimensionless forms of the series stiffnesses only when the scale is undetermined.
     """
     idx = {p.name: j for j, p in enumerate(problem.params)}
     logs = [p.name for p in problem.params if p.log]
-    out: list[tuple[str, str, str, Any]] = []
+    out: list[tuple[str, str, str, Callable[[Array], float]]] = []
     for a in range(len(logs)):
         for b in range(a + 1, len(logs)):
             ja, jb = idx[logs[a]], idx[logs[b]]

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from typing import Any
 
 
 def _floats(text: str) -> list[float]:
@@ -38,7 +37,7 @@ same training folds. Each trial is evaluated at its measured load. Variants: 'sp
 deflection), 'wedge-sinkage' (+ the wedge on the measured sinkage)."""
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``cornering``, ``plot-lateral`` and ``fit-lateral`` to an argparse subparsers object."""
     p = subparsers.add_parser("cornering", help="cornering stiffness, aligning stiffness and trail at alpha = 0")
     _common(p)

@@ -10,9 +10,9 @@ Magic-Formula-type baseline and the reports.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..data.cmu import CMU_WHEEL_RADIUS_M, load_cmu_steady
 from ..data.errors import DataError
@@ -57,7 +57,7 @@ class YawedTrials:
     def __len__(self) -> int:
         return int(self.load_n.shape[0])
 
-    def subset(self, mask: Any) -> "YawedTrials":
+    def subset(self, mask: ArrayLike) -> "YawedTrials":
         """The trials selected by a boolean mask or an index array."""
         sel = np.asarray(mask)
         return replace(self, **{f.name: getattr(self, f.name)[sel] for f in fields(self)

@@ -6,11 +6,11 @@ import math
 import os
 from datetime import date
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import yaml
 
+from ...jsontypes import JSONObject
 from ...model.config import read_params_file
 from ..plots import _pyplot
 from . import magic
@@ -19,7 +19,7 @@ from .fit import VARIANTS, Comparison, SpokeFit
 MODEL_LABELS = {"magic-formula": "Magic-Formula-type", **{k: v[0] for k, v in VARIANTS.items()}}
 
 
-def summary_dict(cmp: Comparison) -> dict[str, Any]:
+def summary_dict(cmp: Comparison) -> JSONObject:
     """Everything the text report shows, as plain data."""
     return {
         "data": cmp.trials.source, "trials": len(cmp.trials), "slip_angles_deg": cmp.trials.angles,
@@ -128,7 +128,7 @@ def write_params_file(fit: SpokeFit, cmp: Comparison, path: str | os.PathLike[st
     """The base parameter file with the fitted lateral values (ROS 2 params file), provenance in comments."""
     path = Path(path)
     flat = read_params_file(base_config) if base_config else {}
-    doc: dict[str, Any] = {"/**": {"ros__parameters": {}}}
+    doc: dict[str, dict[str, JSONObject]] = {"/**": {"ros__parameters": {}}}
     params = doc["/**"]["ros__parameters"]
     for key, value in flat.items():
         node = params

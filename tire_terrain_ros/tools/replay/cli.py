@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
 from ..batch.options import add_batch_options, engine_from_args, progress_from_args
 from ..standalone import run
@@ -79,7 +79,7 @@ def _replay_folder(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``replay`` to the subparsers of the ``tire-terrain`` command."""
     p = subparsers.add_parser("replay", help="re-run a recorded bag's inputs through the model (offline, compared "
                                              "with the recorded outputs) or publish them to a node (--live)")

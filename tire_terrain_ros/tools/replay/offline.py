@@ -18,16 +18,20 @@ from collections import deque
 from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import numpy as np
+from geometry_msgs.msg import WrenchStamped
 from rclpy.serialization import deserialize_message
+from std_msgs.msg import UInt8MultiArray
 
 from ...bag import BagWriter, Channel, cdr, write_order
+from ...jsontypes import JSONObject
 from ...ros import messages as m
 from ...ros.diagnostics import MAX_SUBSTEPS_KEY, format_substep_limits
 from ...ros.node import NODE_NAME
 from ...ros.node_params import NodeConfig
+from ...ros.inputs import Drops
 from ...ros.stepper import Stepper
 from .routes import ReplayError, Route, open_bag, schedule_starts
 
@@ -93,7 +97,7 @@ class ReplayResult:
     def max_rel(self) -> float:
         return max((d.rel for d in self.diffs.values()), default=0.0)
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> JSONObject:
         return {"bag": str(self.bag), "config": str(self.config), "out": str(self.out) if self.out else None,
                 "rate_hz": self.rate_hz, "wheels": self.wheels, "steps": self.steps,
                 "skipped_steps": self.skipped_steps, "inputs": self.inputs, "dropped": self.dropped,
@@ -122,7 +126,7 @@ class _Offline:
     """Feeds one bag's messages, in file order, to a stepper and compares its outputs."""
 
     def __init__(self, cfg: NodeConfig, result: ReplayResult, starts: list[int], first_output_ns: int | None,
-                 writer: Any) -> None:
+                 writer: BagWriter | None) -> None:
         self.cfg = cfg
         self.stepper = Stepper(cfg.wheels, cfg.rate_hz, cfg.publish_divisor, cfg.phase_divisor, cfg.limits)
         self.result = result
@@ -133,7 +137,7 @@ class _Offline:
         self.jumped = False
         self.started = False
         self.current: dict[str, tuple[float, float, float, np.ndarray]] = {}
-        self.handlers: dict[str, Callable[[str | None, Any, int], list[Any]]] = {
+        self.handlers: dict[str, Callable[[str | None, object, int], Drops]] = {
             "joint": lambda wheel, msg, now: self.stepper.joint_state(msg, now),
             "twist": lambda wheel, msg, now: self.stepper.twist(wheel, msg, now),
             "height": lambda wheel, msg, now: self.stepper.height(wheel, msg, now),
@@ -228,7 +232,7 @@ class _Offline:
             frame = next(c.frame_id for c in self.cfg.wheels if c.name == route.wheel)
             if recorded.header.frame_id != frame and len(result.warnings) < 20:
                 result.warnings.append(f"{topic}: recorded frame {recorded.header.frame_id!r}, configured {frame!r}")
-            replayed: Any = m.wrench(t_ns, frame, values)
+            replayed: WrenchStamped | UInt8MultiArray = m.wrench(t_ns, frame, values)
         else:
             rec_codes = np.frombuffer(bytes(recorded.data), dtype=np.uint8)
             if rec_codes.size != codes.size:

@@ -46,13 +46,14 @@ import rclpy
 from geometry_msgs.msg import Twist, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from ...jsontypes import JSONObject
 from ...model import ParameterError
 from ...ros.spin import make_executor
 from . import wire
@@ -75,7 +76,7 @@ FIRST_TICK_STEPS = 1
 class RoverBridge(Node):
     """Publishes the rover's hub states, applies the node's wrenches, steps MuJoCo."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, **kwargs: Any) -> None:  # rclpy Node options (context, parameter_overrides, ...)
         super().__init__(BRIDGE_NODE, automatically_declare_parameters_from_overrides=True, **kwargs)
         for name, (default, doc) in SETTINGS.items():
             if not self.has_parameter(name):
@@ -233,7 +234,7 @@ class RoverBridge(Node):
             raise BridgeError(f"the physics diverged at t = {self.rover.time_s:.4f} s (wrenches "
                               f"{self.wrench.tolist()}); check the tyre and vehicle parameters")
 
-    def wait_for_topics(self, executor: Any, stop: threading.Event) -> None:
+    def wait_for_topics(self, executor: Executor, stop: threading.Event) -> None:
         """Until the node subscribes to every input and publishes every wrench.
 
         Raises:
@@ -256,7 +257,7 @@ class RoverBridge(Node):
         if several:
             self.get_logger().warning(f"more than one publisher on {several}: lock-step takes the latest wrench")
 
-    def _wait_wrenches(self, executor: Any, stamp_ns: int, timeout_s: float, stop: threading.Event,
+    def _wait_wrenches(self, executor: Executor, stamp_ns: int, timeout_s: float, stop: threading.Event,
                        resend: bool) -> bool:
         """Spin until every wheel's wrench stamped ``stamp_ns`` is in; False on timeout or stop."""
         end = time.monotonic() + timeout_s
@@ -279,7 +280,7 @@ class RoverBridge(Node):
             executor.spin_once(timeout_sec=min(0.05, max(end - now, 0.0)))
         return False
 
-    def run_lockstep(self, executor: Any, stop: threading.Event) -> None:
+    def run_lockstep(self, executor: Executor, stop: threading.Event) -> None:
         """Warm up until the node answers a clock tick, then step in lock-step to the end."""
         s = self.settings
         tick = FIRST_TICK_STEPS * self.dt_ns
@@ -322,7 +323,7 @@ class RoverBridge(Node):
         self.trace.meta.update(wall_time_s=wall, real_time_factor=(k * self.rover.dt_s / wall) if wall > 0 else None,
                                loop_cpu_s=time.process_time() - cpu0, loop_wall_clock_s=(clock0, time.time()))
 
-    def finish(self) -> dict[str, Any] | None:
+    def finish(self) -> JSONObject | None:
         """Write trace.npz, summary.json and the plots into ``run_dir``; returns the summary."""
         self.trace.meta.update(refused_commands=self.refused_commands, ignored_wrenches=self.ignored_wrenches)
         if not self.settings.run_dir or self.trace.rows == 0:
@@ -341,7 +342,7 @@ class RoverBridge(Node):
         return summary
 
 
-def _json_default(value: Any) -> Any:
+def _json_default(value: object) -> int | float:
     if isinstance(value, (np.floating, np.integer)):
         return value.item()
     raise TypeError(f"not JSON: {value!r}")

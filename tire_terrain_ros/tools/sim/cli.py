@@ -19,11 +19,15 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import yaml
 
+from ...jsontypes import JSONObject
 from .scenarios import SCENARIOS
+
+if TYPE_CHECKING:  # loaded when the command runs
+    from .launch_xml import Processes
 
 def _bundled(name: str) -> str:
     from .launch_xml import package_share
@@ -42,7 +46,7 @@ def _run_dir(args: argparse.Namespace) -> Path:
     return target
 
 
-def _format(summary: dict[str, Any]) -> str:
+def _format(summary: JSONObject) -> str:
     lines = [f"scenario {summary.get('scenario')} ({summary.get('mode')}): {summary.get('steps')} steps, "
              f"{summary.get('sim_time_s', 0):.3f} s sim time, real-time factor {summary.get('real_time_factor')}"]
     for key in ("lockstep_wait_p50_ms", "lockstep_wait_p99_ms", "bridge_step_p50_us", "resent_clock_ticks",
@@ -65,13 +69,13 @@ def _format(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _budget(summary: dict[str, Any], procs: Any, bag: Path) -> dict[str, Any]:
+def _budget(summary: JSONObject, procs: Processes, bag: Path) -> dict[str, float]:
     """Per step of the stepping loop: wall time, and each process's CPU time in that loop [us];
     from a recorded bag, the node's own step time (model step and wrench publishing)."""
     steps, wall = summary.get("steps") or 0, summary.get("wall_time_s")
     if not steps or not wall:
         return {}
-    out: dict[str, Any] = {"step_wall_us": 1e6 * wall / steps}
+    out: dict[str, float] = {"step_wall_us": 1e6 * wall / steps}
     if summary.get("loop_cpu_s") is not None:
         out["rover_cpu_per_step_us"] = 1e6 * summary["loop_cpu_s"] / steps
     window = summary.get("loop_wall_clock_s")
@@ -147,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     return 0 if rover_code == 0 and not summary.get("failure") else 1
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``rover`` to the subparsers of the ``tire-terrain`` command."""
     p = subparsers.add_parser("rover", help="the node and a MuJoCo rover over DDS: one scenario, bag, summary, plots")
     p.add_argument("--config", dest="rover_config", default=None, metavar="FILE",

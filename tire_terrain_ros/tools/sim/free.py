@@ -11,12 +11,19 @@ from __future__ import annotations
 
 import threading
 import time
-from typing import Any
+from typing import Protocol
 
 import numpy as np
+from rclpy.executors import Executor
+
+from ...model import TireParams
+from ...ros.node_params import NodeConfig
 
 from .errors import BridgeError
 from .latency import LatencyCompensation
+from .rover import HubState, Rover
+from .settings import Settings
+from .trace import Trace
 
 _NS = 1_000_000_000
 #: Free-running: the node's wrenches must come from this long after the rover's first state [s].
@@ -25,7 +32,27 @@ FREE_WARM_UP_S = 0.2
 FREE_DRAIN, FREE_MAX_BEHIND_STEPS = 8, 5
 
 
-def warm_up(bridge: Any, executor: Any, stop: threading.Event) -> None:
+class FreeBridge(Protocol):
+    """What the free-running loop uses of :class:`~.bridge.RoverBridge` (which imports this module)."""
+
+    cfg: NodeConfig
+    settings: Settings
+    rover: Rover
+    tires: list[TireParams]
+    trace: Trace
+    dt_ns: int
+    wrench: np.ndarray  # (4, 6) the last wrench per wheel
+    wrench_ns: np.ndarray  # (4,) its stamp [ns], -1 before the first
+    failure: str | None
+
+    def publish_state(self, stamp_ns: int) -> HubState: ...
+
+    def _record(self, hubs: HubState, t_s: float, wait_s: float, bridge_s: float) -> None: ...
+
+    def _physics(self, t_s: float, wrench: np.ndarray | None = None) -> None: ...
+
+
+def warm_up(bridge: FreeBridge, executor: Executor, stop: threading.Event) -> None:
     """Hold the rover still, publishing its state, until the node's wrenches come from steps
     after it had that state (``FREE_WARM_UP_S`` past the first publication).
 
@@ -46,7 +73,7 @@ def warm_up(bridge: Any, executor: Any, stop: threading.Event) -> None:
             executor.spin_once(timeout_sec=left)
 
 
-def run_free(bridge: Any, executor: Any, stop: threading.Event) -> None:
+def run_free(bridge: FreeBridge, executor: Executor, stop: threading.Event) -> None:
     """Step in real time on the system clock, with the latest wrenches carried to the
     present by :class:`.latency.LatencyCompensation`."""
     s = bridge.settings

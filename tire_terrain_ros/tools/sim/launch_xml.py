@@ -22,11 +22,12 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import yaml
 
 from ...errors import TireTerrainError
+from ...jsontypes import JSON
 from ...model.config import flatten
 
 PACKAGE = "tire_terrain_ros"
@@ -61,10 +62,10 @@ class NodeSpec:
     def command(self) -> list[str]:
         return [*find_executable(self.pkg, self.exec), *self.ros_args()]
 
-    def parameters(self) -> dict[str, Any]:
+    def parameters(self) -> dict[str, JSON]:
         """The node's parameters as it receives them: files in order (``/**`` then its own
         section), then the single values (later ones win)."""
-        flat: dict[str, Any] = {}
+        flat: dict[str, JSON] = {}
         for path in self.params_files:
             try:
                 doc = yaml.safe_load(Path(path).read_text())

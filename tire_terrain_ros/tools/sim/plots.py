@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import matplotlib
 
@@ -10,11 +10,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ...jsontypes import JSON  # noqa: E402
 from .trace import Trace  # noqa: E402
 
 
 def run_plots(trace: Trace, names: Sequence[str], radius_m: float, out: str | Path,
-              summary: Mapping[str, Any] | None = None) -> list[Path]:
+              summary: Mapping[str, JSON] | None = None) -> list[Path]:
     """Write ``speed.png``, ``slip.png`` and ``forces.png`` into ``out``, and for a turn ``turn.png``
     (with the steady expectations of ``summary`` where it has them); returns their paths."""
     out = Path(out)
@@ -60,7 +61,7 @@ def run_plots(trace: Trace, names: Sequence[str], radius_m: float, out: str | Pa
     return paths
 
 
-def _turn_plot(trace: Trace, names: Sequence[str], title: str, summary: Mapping[str, Any], path: Path) -> Path:
+def _turn_plot(trace: Trace, names: Sequence[str], title: str, summary: Mapping[str, JSON], path: Path) -> Path:
     """Yaw rate against the kinematic and the model's steady yaw rate; side slip and slip angles."""
     t = trace.t_s
     fig, axes = plt.subplots(2, 1, figsize=(9, 7), sharex=True)

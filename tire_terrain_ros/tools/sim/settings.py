@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Mapping
 
 from ...model import INF, VARIANTS, ParameterError
 from ...model.config import TIRE_PREFIX
@@ -20,7 +20,7 @@ _NS = 1_000_000_000
 MODES = ("lockstep", "free")
 
 #: The bridge's own parameters: default and description (vehicle.* and the node's come from the files).
-SETTINGS: dict[str, tuple[Any, str]] = {
+SETTINGS: dict[str, tuple[str | float | int, str]] = {
     "mode": ("lockstep", "lockstep (the node on use_sim_time, driven by /clock) or free (real time)"),
     "scenario": ("external", f"one of {', '.join(SCENARIOS)}"),
     "duration_s": (0.0, "length of the run [s]; 0 = the scenario's default (external: until stopped)"),
@@ -49,16 +49,16 @@ class Settings:
     terrain_frame: str
 
 
-def node_config_of(flat: dict[str, Any]) -> NodeConfig:
+def node_config_of(flat: Mapping[str, object]) -> NodeConfig:
     """The tyre node's reading of these parameters (its declared defaults filled in)."""
-    values: dict[str, Any] = {f"{TIRE_PREFIX}{k}": v for k, v in tire_defaults().items()}
+    values: dict[str, object] = {f"{TIRE_PREFIX}{k}": v for k, v in tire_defaults().items()}
     for key in VARIANTS.get(flat.get(f"{TIRE_PREFIX}variant", ""), ()):
         values[f"{TIRE_PREFIX}{key}"] = INF
     values.update(flat)
     return read_config(values)
 
 
-def _number(flat: dict[str, Any], name: str, low: float = 0.0, integer: bool = False) -> Any:
+def _number(flat: Mapping[str, object], name: str, low: float = 0.0, integer: bool = False) -> float:
     value = flat.get(name, SETTINGS[name][0])
     ok = isinstance(value, int) if integer else isinstance(value, (int, float))
     if isinstance(value, bool) or not ok or not math.isfinite(value) or value < low:
@@ -66,7 +66,7 @@ def _number(flat: dict[str, Any], name: str, low: float = 0.0, integer: bool = F
     return value
 
 
-def read_settings(flat: dict[str, Any]) -> tuple[Settings, NodeConfig, VehicleParams]:
+def read_settings(flat: Mapping[str, object]) -> tuple[Settings, NodeConfig, VehicleParams]:
     """Validate the bridge's parameters.
 
     Raises:

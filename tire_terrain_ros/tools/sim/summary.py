@@ -12,11 +12,12 @@ steady tyre forces gives at the measured wheel speeds (:func:`steady_turn`).
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import brentq, fsolve
 
+from ...jsontypes import JSONObject
 from ...model import TireParams, load_deflection, steady_rolling
 from .scenarios import Scenario
 from .trace import Trace
@@ -64,12 +65,12 @@ def _rel(measured: float, model: float) -> float:
     return abs(measured - model) / abs(model) if model else math.inf
 
 
-def timing(trace: Trace) -> dict[str, Any]:
+def timing(trace: Trace) -> JSONObject:
     """Steps, real-time factor and the per-step costs of the lock-step loop."""
     meta = trace.meta
     wait_ms = 1e3 * trace.wait_s[1:]
     bridge_us = 1e6 * trace.bridge_s[1:]
-    out: dict[str, Any] = {
+    out: JSONObject = {
         "mode": meta.get("mode"), "steps": int(max(trace.rows - 1, 0)), "sim_time_s": float(trace.t_s[-1]),
         "wall_time_s": meta.get("wall_time_s"), "real_time_factor": meta.get("real_time_factor"),
         "resent_clock_ticks": meta.get("resent_clock_ticks", 0), "overruns": meta.get("overruns", 0),
@@ -174,7 +175,7 @@ def _tyre_forces(tires: Sequence[TireParams], deflection: np.ndarray, slip: np.n
 
 
 def steady_turn(tires: Sequence[TireParams], vehicle: VehicleParams, spin_rate_rad_s: np.ndarray,
-                deflection_m: np.ndarray, guess: tuple[float, float, float]) -> dict[str, Any]:
+                deflection_m: np.ndarray, guess: tuple[float, float, float]) -> JSONObject:
     """The steady turn at these wheel spin rates and deflections, from the model's steady tyre forces.
 
     Unknowns: forward and lateral speed of the centre of mass (U, V) and yaw rate r, body
@@ -259,9 +260,9 @@ def turn(trace: Trace, tires: Sequence[TireParams], vehicle: VehicleParams, name
 
 
 def summarize(trace: Trace, tires: Sequence[TireParams], vehicle: VehicleParams, scenario: Scenario,
-              names: Sequence[str]) -> dict[str, Any]:
+              names: Sequence[str]) -> JSONObject:
     """The JSON summary of a run (see the module docstring)."""
-    out: dict[str, Any] = {"scenario": scenario.name, "wheels": list(names), **timing(trace),
+    out: JSONObject = {"scenario": scenario.name, "wheels": list(names), **timing(trace),
                            "nominal_static_load_n": _per_wheel(names, vehicle.static_loads_n())}
     if trace.rows < 2:
         return out

@@ -10,9 +10,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
+
+from ...jsontypes import JSONObject
 
 _ARRAYS = {  # name: shape after the step axis
     "t_s": (), "body_position_m": (3,), "body_velocity_m_s": (3,), "pitch_rad": (), "heading_rad": (),
@@ -28,7 +29,7 @@ class Trace:
     """Preallocated per-step arrays of a run and what it was (``meta``: JSON-able)."""
 
     capacity: int
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: JSONObject = field(default_factory=dict)
     rows: int = 0
 
     def __post_init__(self) -> None:

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 from ...model import ParameterError
 from ...model.config import read_params_file
@@ -130,7 +130,7 @@ class VehicleParams:
         return asdict(self)
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, Any]) -> "VehicleParams":
+    def from_mapping(cls, values: Mapping[str, object]) -> "VehicleParams":
         """Build from field names (without ``vehicle.``).
 
         Raises:
@@ -153,7 +153,7 @@ def vehicle_doc(name: str) -> str:
     return _DOC[name]
 
 
-def vehicle_values(flat: Mapping[str, Any]) -> dict[str, Any]:
+def vehicle_values(flat: Mapping[str, object]) -> dict[str, object]:
     """The ``vehicle.*`` entries of a flat parameter mapping, unprefixed (unset ones left out)."""
     return {k[len(VEHICLE_PREFIX):]: v for k, v in flat.items() if k.startswith(VEHICLE_PREFIX) and v is not None}
 

@@ -12,7 +12,7 @@ in one float64 view of the buffer and a step's values are written with one assig
 from __future__ import annotations
 
 import struct
-from typing import Any, Sequence
+from typing import Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -39,7 +39,7 @@ def _marker(i: int) -> float:
     return (i + 1) * 1.0e300 / 7.0 + 1.0e290 / 3.0
 
 
-def _set(msg: Any, path: str, value: Any) -> None:
+def _set(msg: object, path: str, value: float | Time) -> None:
     """Set ``msg.<path> = value``; a path ends in ``[i]`` for an element of a float64 array."""
     name, _, index = path.partition("[")
     *parents, last = name.split(".")
@@ -67,7 +67,7 @@ class Template:
         WireError: the serialized layout does not place the fields where CDR would.
     """
 
-    def __init__(self, msg: Any, fields: Sequence[str], stamp: str = "header.stamp") -> None:
+    def __init__(self, msg: object, fields: Sequence[str], stamp: str = "header.stamp") -> None:
         self.msg_type = type(msg)
         self.fields = tuple(fields)
         self._stamp_path = stamp
