@@ -180,7 +180,7 @@ def resolve(cf, nonlinear, cos_phi, sin_phi, pen, anchor, contact, mu):
 
 @njit(**_OPTS)
 def effective_penetration(cf, geo, pen_max, slip_travel):
-    """Scalar ``SpokeLaw._effective`` for a spoke over its rut (pen_max > 0)."""
+    """Scalar ``SpokeLaw.effective_penetration``: the plastic rut and the soil dug by slip."""
     rho = cf[RHO]
     rut = (geo - rho * pen_max) / (1.0 - rho) if geo < pen_max else geo
     dug = 0.0

@@ -15,8 +15,8 @@ import math
 
 from numba import njit
 
-from .law import (_OPTS, C1, C2, COUPLE, MU, R, RHO, SF_PAR, SF_PERP, SHEAR_L, RATE_C, RATE_REF, SLIP_SINK,
-                  EXC_D, EXC_L, resolve)
+from .law import (_OPTS, C1, C2, COUPLE, MU, R, SF_PAR, SF_PERP, SHEAR_L, RATE_C, RATE_REF, effective_penetration,
+                  resolve)
 
 #: Rows of the kernel's output, per operating point.
 OUTPUTS = ("load", "pull", "torque", "loss", "terrain", "stick", "contact_steps", "damping_power", "sinkage")
@@ -52,14 +52,7 @@ def steady_pass(coef, flags, delta, travel, omega, n_points, out):
                 anchor = anchor - move
             pen = geo
             if law_history:
-                rho = cf[RHO]
-                rut = (geo - rho * pen_max) / (1.0 - rho) if geo < pen_max else geo
-                dug = 0.0
-                if cf[SLIP_SINK] > 0.0:
-                    dug = cf[SLIP_SINK] * slip_travel
-                if cf[EXC_D] > 0.0:
-                    dug = dug + -cf[EXC_D] * math.expm1(-slip_travel / cf[EXC_L])
-                pen = max(rut - dug, 0.0)
+                pen = max(effective_penetration(cf, geo, pen_max, slip_travel), 0.0)
                 if j > 0 and pen > 0.0 and not inside:  # dug or rutted out of contact, touching again
                     anchor = radius * sin_phi
                     shear_travel = 0.0
