@@ -16,8 +16,8 @@ import sys
 import time
 import traceback
 import uuid
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Callable, Sequence, TypedDict
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from ...jsontypes import JSONObject
 from .cluster import BatchError, Engine, open_client
@@ -30,17 +30,6 @@ if TYPE_CHECKING:  # Dask is optional: the serial path runs without it
 #: What a unit returns: whatever its function gives (a fit, a replay summary, a diagnosis); the batch only
 #: carries it back to the caller, so its type is the unit's own.
 UnitValue = Any
-
-
-class UnitResult(TypedDict):
-    """What :func:`execute` sends back from a worker for one unit."""
-
-    ok: bool
-    value: UnitValue
-    error: str
-    elapsed_s: float
-    worker: str
-    peak_rss_mib: float
 
 
 @dataclass(frozen=True)
@@ -92,8 +81,9 @@ def _where() -> str:
     return "this process"
 
 
-def execute(fn: Callable[..., UnitValue], args: tuple[object, ...]) -> UnitResult:
-    """Run one unit; never raises (a unit that raises is returned as a failure with its error)."""
+def execute(fn: Callable[..., UnitValue], args: tuple[object, ...]) -> Outcome:
+    """Run one unit; never raises (a unit that raises is returned as a failure with its error). The
+    outcome is named by the caller."""
     t0 = time.perf_counter()
     try:
         value, error = fn(*args), ""
@@ -102,8 +92,7 @@ def execute(fn: Callable[..., UnitValue], args: tuple[object, ...]) -> UnitResul
         tb = traceback.extract_tb(exc.__traceback__)
         if tb:
             error += f" (at {os.path.basename(tb[-1].filename)}:{tb[-1].lineno})"
-    return {"ok": not error, "value": value, "error": error, "elapsed_s": time.perf_counter() - t0,
-            "worker": _where(), "peak_rss_mib": _peak_rss_mib()}
+    return Outcome("", not error, value, error, time.perf_counter() - t0, _where(), _peak_rss_mib())
 
 
 @dataclass
@@ -169,9 +158,8 @@ class BatchRun:
         return "\n".join(lines)
 
 
-def _outcome(name: str, res: UnitResult, retries: int) -> Outcome:
-    return Outcome(name, bool(res["ok"]), res["value"], res["error"], float(res["elapsed_s"]), res["worker"],
-                   float(res["peak_rss_mib"]), retries)
+def _outcome(name: str, res: Outcome, retries: int) -> Outcome:
+    return replace(res, name=name, retries=retries)
 
 
 def _suspicious(keys: list[str], dask_scheduler: Scheduler | None = None) -> dict[str, int]:
