@@ -28,6 +28,9 @@ from .metadata import METADATA_FILE, TMP_SUFFIXES, TopicInfo, bag_info, ros_dist
 from .msgdefs import message_definition, normalize_type_name, type_hash
 from .qos import QosProfile, dump_qos, qos_to_dict
 
+#: QoS offered on a topic: a profile, a sequence of them, or entries already converted; None records none.
+OfferedQos = QosProfile | Mapping[str, object] | Sequence[QosProfile | Mapping[str, object]] | None
+
 __all__ = ["BagWriter"]
 
 
@@ -180,8 +183,7 @@ class BagWriter:
 
     # -- public API
 
-    def add_topic(self, topic: str, type_name: str,
-                  qos: QosProfile | Mapping[str, object] | Sequence[QosProfile | Mapping[str, object]] | None = None) -> None:
+    def add_topic(self, topic: str, type_name: str, qos: OfferedQos = None) -> None:
         """Declare a topic before writing to it.
 
         Args:

@@ -78,10 +78,10 @@ class FitResult:
         return {e.name: e.value for e in self.estimates}
 
 
-def fit(data: DataSpec | Sequence[DataSpec], variant: str, free: Sequence[str] | str | None = None, *, holdout: str | None = None,
-        kfold: int | None = None, fold_by: str = "auto", starts: int = 8, base: Mapping[str, object] | None = None,
-        n_points: int = 151, check_grid: bool = True, seed: int = 0, frame: str = "auto",
-        group_column: str | None = None, engine: Engine | None = None, progress: bool | None = None) -> FitResult:
+def fit(data: DataSpec | Sequence[DataSpec], variant: str, free: Sequence[str] | str | None = None, *,
+        holdout: str | None = None, kfold: int | None = None, fold_by: str = "auto", starts: int = 8,
+        base: Mapping[str, object] | None = None, n_points: int = 151, check_grid: bool = True, seed: int = 0,
+        frame: str = "auto", group_column: str | None = None, engine: Engine | None = None, progress: bool | None = None) -> FitResult:
     """Fit the spoke model in one thesis variant to data, with validation.
 
     Without ``holdout`` the reported fit uses all rows and ``kfold`` folds (default 3
