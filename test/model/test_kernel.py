@@ -86,6 +86,23 @@ def drive(wheels: SpokeWheels, kinematics: np.ndarray) -> list[tuple[np.ndarray,
     return out
 
 
+def drive_from_reference(ref: SpokeWheels, fast: SpokeWheels, kinematics: np.ndarray
+                         ) -> tuple[list[tuple[np.ndarray, ...]], list[tuple[np.ndarray, ...]]]:
+    """Step both through the kinematics, ``fast`` restarted from ``ref``'s state before every step: each
+    step compares the kernel with the reference from the same state, so what is compared is one step's
+    error, not its growth along a trajectory that amplifies it."""
+    ref.reset(kinematics[0, 0], kinematics[0, 1], kinematics[0, 4])
+    out_ref, out_fast = [], []
+    for kin in kinematics[1:]:
+        fast.restore(ref.snapshot())
+        for wheels, out in ((ref, out_ref), (fast, out_fast)):
+            wheels.step(1e-3, *kin)
+            forces = np.concatenate([wheels.spoke_force_n, wheels.spoke_force_y_n[..., None]], axis=-1)
+            out.append((wheels.phase.copy(), wheels._ledger.copy(), wheels._state.copy(), forces,
+                        wheels.substeps_last))
+    return out_ref, out_fast
+
+
 def scenario(radius: np.ndarray, deflection: float, slip: float, spin_rate: float, steps: int,
              slip_angle: float = 0.0) -> np.ndarray:
     """Drop onto the terrain, roll at a slip (rising to it), lift off: onset, slip and exit all happen.
@@ -111,7 +128,10 @@ def scenario(radius: np.ndarray, deflection: float, slip: float, spin_rate: floa
 
 #: Effects whose laws call expm1 or log1p: NumPy evaluates them with its own SIMD code, which differs from
 #: the C library's (the kernel's) by one ulp in a few % of arguments. Excavation feeds a spoke's slip travel
-#: back into its penetration, so over a hundred steps of full sliding those ulps grow to ~1e-11 of the load.
+#: back into its penetration, so over a hundred steps of full sliding those ulps grow: typically to ~1e-11 of
+#: the load, and to 7e-7 of the load in the worst draw found (excavation of 47 mm over a 6 mm scale: more slip digs deeper, which changes the slip, a loop of
+#: gain above one that amplifies any difference step after step). With these effects on, the trajectory test
+#: compares each step from the reference's state (:func:`drive_from_reference`), to 1e-10.
 ULP_EFFECTS = ("excavation_depth_m", "shear_length_m", "rate_friction")
 
 
@@ -153,8 +173,12 @@ def test_kernel_agrees_with_numpy_phase_for_phase(data, spokes, n_wheels, deflec
     params = [data.draw(tyres(spokes)) for _ in range(n_wheels)]
     radius = np.array([p.radius_m for p in params])
     kin = scenario(radius, deflection, slip, spin_rate, 120, slip_angle)
-    ref = drive(SpokeWheels(params, backend="numpy", always_3d=always_3d), kin)
-    fast = drive(SpokeWheels(params, backend="numba", always_3d=always_3d), kin)
+    numpy_wheels = SpokeWheels(params, backend="numpy", always_3d=always_3d)
+    numba_wheels = SpokeWheels(params, backend="numba", always_3d=always_3d)
+    if tolerance(params) > 1e-12:  # expm1/log1p ulps: step by step from the same state
+        ref, fast = drive_from_reference(numpy_wheels, numba_wheels, kin)
+    else:
+        ref, fast = drive(numpy_wheels, kin), drive(numba_wheels, kin)
     assert max(float(r[1][FORCES[2]].max()) for r in ref) > 0.0  # the wheels did touch
     assert_agree(ref, fast, float(radius.max()), tolerance(params))
 
