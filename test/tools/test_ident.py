@@ -86,6 +86,30 @@ def test_locked_rows_take_the_steady_passs_locked_branch_with_the_sinkage_effect
     assert float(dug["load"][0]) < 0.9 * float(plain["load"][0])
 
 
+@pytest.mark.parametrize("effects", [
+    {}, {"plastic_ratio": 0.3, "shear_length_m": 0.01, "rate_friction": 0.1},
+    {"excavation_depth_m": 0.004, "excavation_scale_m": 0.02, "soil_wedge_weight_n_m3": 1.5e4},
+    {"slip_sinkage": 0.05, "bulldozing_n_m2": 2e4, "sinkage_exponent": 1.3},
+    {"sinkage_exponent": 0.8, "grouser_height_m": 0.003, "grouser_count": 12.0, "soil_wedge_cohesion_n_m2": 300.0}])
+def test_a_table_of_locked_and_rolling_rows_gives_the_point_by_point_passs_forces(effects):
+    # locked rows go through the vectorised locked pass, rolling rows through the compiled one; the
+    # point-by-point pass of the whole table (one batch, locked rows in it) is the reference
+    sets = 1 if "sinkage_exponent" in effects else 3
+    model = {**param_arrays(ROVER.replace(c1=0.5)), **{f"effects.{k}": v for k, v in effects.items()}}
+    if sets > 1:
+        model["k_f_perp"] = np.linspace(2500.0, 3500.0, sets)[:, None]
+    slip = np.array([-np.inf, 0.1, 0.5, -0.3, -np.inf, 0.8])
+    delta = np.broadcast_to([0.009, 0.005, 0.006, 0.004, 0.008, 0.007], (sets, 6))  # locked: deeper than the dig
+    omega = np.array([2.0, 1.0, 3.0, 2.0, 0.5, 2.0])
+    f = steady_forces(model, delta, slip, omega, 101)
+    r = steady_rolling(model, delta, slip, omega, n_points=101)
+    for key, ref in (("load", r.load_n), ("fx", r.net_pull_n), ("ty", r.torque_y_nm), ("gross_thrust", r.gross_thrust_n)):
+        assert f[key].shape == (sets, 6)
+        np.testing.assert_allclose(f[key], ref, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(r.load_n))))
+    if "slip_sinkage" not in effects:  # the unbounded slip sinkage digs a wheel dragged for good out of contact
+        assert np.all(f["load"][:, [0, 4]] > 0.0)
+
+
 def test_frame_choice_follows_what_varies():
     rng = np.random.default_rng(2)
     # CMU-like: load within 18-26 N, sinkage tripling with slip -> the load is imposed

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...model import steady_rolling
+from .locked import locked_forces
 
 Array = NDArray[np.float64]
 
@@ -93,11 +94,52 @@ def steady_forces(model: Mapping[str, ArrayLike], deflection_m: Array, slip: Arr
     is returned too; None is the planar pass.
     """
     if slip_angle_rad is None:
+        split = _split_locked(model, deflection_m, slip, spin_rate_rad_s, n_points)
+        if split is not None:
+            return split
         r = steady_rolling(model, deflection_m, slip, spin_rate_rad_s, n_points=n_points)
         return {"load": r.load_n, "fx": r.net_pull_n, "ty": r.torque_y_nm, "gross_thrust": r.gross_thrust_n}
     r = steady_rolling(model, deflection_m, slip, spin_rate_rad_s, n_points=n_points, slip_angle_rad=slip_angle_rad)
     return {"load": r.load_n, "fx": r.net_pull_n, "ty": r.torque_y_nm, "gross_thrust": r.gross_thrust_n,
             "fy": np.broadcast_to(r.side_force_n, np.shape(r.load_n))}
+
+
+def _split_locked(model: Mapping[str, ArrayLike], deflection_m: Array, slip: Array, spin_rate_rad_s: Array,
+                  n_points: int) -> dict[str, Array] | None:
+    """The planar pass of a table with locked rows: rolling rows and locked rows apart; None without locked rows.
+
+    The steady pass takes its compiled branch only when no row of the batch is locked, and its locked
+    branch is a loop along the arc whose cost does not depend on the rows; so the rolling rows go
+    through the compiled pass and the locked ones (dragged for good) through :func:`.locked.locked_forces`,
+    one set of array operations, and the results are put back in place (the same numbers, to rounding).
+    """
+    slip_a = np.asarray(slip, dtype=float)
+    locked_rows = np.isneginf(slip_a)
+    if slip_a.ndim == 0 or not locked_rows.any():
+        return None
+    shape = np.broadcast_shapes(np.shape(deflection_m), slip_a.shape, np.shape(spin_rate_rad_s),
+                                *(np.shape(v) for v in model.values()))
+    locked_cols = np.broadcast_to(locked_rows, shape).reshape(-1, shape[-1])
+    if not np.all(locked_cols == locked_cols[:1]):
+        return None  # locked rows differ between parameter sets: one pass
+    cols = locked_cols[0]
+    out = {k: np.empty(shape) for k in ("load", "fx", "ty", "gross_thrust")}
+    for part in (~cols, cols):
+        if not part.any():
+            continue
+
+        def take(a: ArrayLike, part: NDArray[np.bool_] = part) -> Array:
+            a = np.asarray(a, dtype=float)
+            return a if a.ndim == 0 or a.shape[-1] == 1 else np.broadcast_to(a, shape[:-a.ndim] + a.shape)[..., part]
+        sub = {k: take(v) for k, v in model.items()}
+        if part is cols:
+            forces = locked_forces(sub, take(deflection_m), take(spin_rate_rad_s), n_points)
+        else:
+            r = steady_rolling(sub, take(deflection_m), take(slip_a), take(spin_rate_rad_s), n_points=n_points)
+            forces = {"load": r.load_n, "fx": r.net_pull_n, "ty": r.torque_y_nm, "gross_thrust": r.gross_thrust_n}
+        for k, v in forces.items():
+            out[k][..., part] = np.broadcast_to(v, shape[:-1] + (int(part.sum()),))
+    return out
 
 
 def unique_steady_forces(model: Mapping[str, ArrayLike], deflection_m: Array, slip: Array, spin_rate_rad_s: Array,
