@@ -103,7 +103,8 @@ def test_a_table_of_locked_and_rolling_rows_gives_the_point_by_point_passs_force
     omega = np.array([2.0, 1.0, 3.0, 2.0, 0.5, 2.0])
     f = steady_forces(model, delta, slip, omega, 101)
     r = steady_rolling(model, delta, slip, omega, n_points=101)
-    for key, ref in (("load", r.load_n), ("fx", r.net_pull_n), ("ty", r.torque_y_nm), ("gross_thrust", r.gross_thrust_n)):
+    for key, ref in (("load", r.load_n), ("fx", r.net_pull_n), ("ty", r.torque_y_nm),
+                     ("gross_thrust", r.gross_thrust_n)):
         assert f[key].shape == (sets, 6)
         np.testing.assert_allclose(f[key], ref, rtol=1e-12, atol=1e-12 * float(np.max(np.abs(r.load_n))))
     if "slip_sinkage" not in effects:  # the unbounded slip sinkage digs a wheel dragged for good out of contact
