@@ -7,7 +7,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import PointCloud2
 
 from tire_terrain_ros.model import Phase, SpokeWheels, TireParams
-from tire_terrain_ros.ros.spoke_cloud import read_cloud, spoke_cloud
+from tire_terrain_ros.ros.spoke_cloud import CloudEncoder, read_cloud, spoke_cloud
 
 TYRE = TireParams(radius_m=0.5, spokes=180, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.7,
                   c1=200.0, c2=300.0)
@@ -52,3 +52,20 @@ def test_a_wheel_in_the_air_gives_an_empty_cloud():
     w.step(1e-3, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0)
     msg = spoke_cloud(w, 0, Time(), "hub")
     assert msg.width == 0 and len(msg.data) == 0 and read_cloud(msg).size == 0
+
+
+def test_encoded_cloud_bytes_are_the_cloud_message():
+    """The encoder's bytes deserialize to the message spoke_cloud builds, for a loaded and an empty cloud,
+    twice in a row (the template is reused)."""
+    w = cornering_wheels()
+    encoder = CloudEncoder("rear_hub")
+    for row, stamp_ns in ((1, 3_000_000_500), (0, 1_765_000_000_123_456_789)):
+        expected = spoke_cloud(w, row, Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000),
+                               "rear_hub")
+        back = deserialize_message(encoder.encode(stamp_ns, w, row), PointCloud2)
+        assert back == expected and back.width > 10
+    air = SpokeWheels(TYRE, 1)
+    air.reset(0.0, 0.6, 0.0)
+    air.step(1e-3, 0.0, 0.6, 0.0, 0.0, 0.0, 0.0)
+    back = deserialize_message(encoder.encode(5, air, 0), PointCloud2)
+    assert back == spoke_cloud(air, 0, Time(nanosec=5), "rear_hub") and back.width == 0
