@@ -31,7 +31,7 @@ from tire_terrain_ros.bag import bag_topics, read_messages
 from tire_terrain_ros.model import TireParams, load_deflection, steady_rolling
 from tire_terrain_ros.model.config import flatten
 from tire_terrain_ros.ros.messages import PHASE_RGB, stamp_ns
-from tire_terrain_ros.ros.node import MAX_CATCH_UP
+from tire_terrain_ros.ros.step_loop import MAX_CATCH_UP
 from tire_terrain_ros.ros.node_params import wheel_tire
 from tire_terrain_ros.ros.spoke_cloud import read_cloud
 

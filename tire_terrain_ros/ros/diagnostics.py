@@ -52,6 +52,7 @@ class StepStats:
     skipped_steps: int = 0
     overruns: int = 0
     catch_up_steps: int = 0
+    lockstep_steps: int = 0  # run on the arrival of the input that completed their set, before due
     degraded_steps: int = 0
     model_errors: int = 0
     clock_jumps_back: int = 0
@@ -161,7 +162,8 @@ class Diagnostics:
         values: dict[str, Any] = {
             "rate_hz": context["rate_hz"], "clock": context["clock"],
             "steps": stats.steps, "skipped_steps": stats.skipped_steps, "overruns": stats.overruns,
-            "catch_up_steps": stats.catch_up_steps, "degraded_steps": stats.degraded_steps,
+            "catch_up_steps": stats.catch_up_steps, "lockstep_steps": stats.lockstep_steps,
+            "degraded_steps": stats.degraded_steps,
             "step_time_mean_us": 1e6 * stats.step_time_sum_s / stats.steps if stats.steps else 0.0,
             "step_time_max_us": 1e6 * stats.step_time_max_s,
             "time_model_s": stats.model_time_s, "time_publish_s": stats.publish_time_s,

@@ -115,6 +115,8 @@ class WheelInputs:
         self.kin: tuple[float, ...] = (0.0, cfg.start_height_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
         self.dropped = dict.fromkeys(m.DROP_REASONS, 0)
         self.resyncs = 0
+        #: inputs accepted since the last step (a lock-step set is complete when it holds all of ``kinds``)
+        self.since_step: set[str] = set()
 
     @property
     def kinds(self) -> tuple[str, ...]:
@@ -183,6 +185,7 @@ class WheelInputs:
         inp = self.inputs[kind]
         inp.stamp_ns, inp.received_ns = stamp, now_ns
         self.resyncs += resync
+        self.since_step.add(kind)
 
     def drop(self, exc: m.InputError, drops: Drops) -> None:
         self.dropped[exc.reason] += 1

@@ -9,23 +9,22 @@ per-spoke phases, the per-spoke contact state (``sensor_msgs/PointCloud2``) and
 ``/diagnostics``.
 
 The node holds ROS handles only: what an input changes is :mod:`.inputs`, the stepping
-:mod:`.stepper`, the parameters :mod:`.node_params`, the statuses :mod:`.diagnostics`,
-the recording :mod:`.recorder`.
+:mod:`.stepper`, running due steps and publishing them :mod:`.step_loop`, the parameters
+:mod:`.node_params`, the statuses :mod:`.diagnostics`, the recording :mod:`.recorder`.
 
 Timing: the model advances in fixed steps dt = 1/rate_hz on the node's clock (sim
 time with ``use_sim_time``). Step k falls at start + k dt; a timer runs every step
-that is due, at most :data:`MAX_CATCH_UP` and :data:`CATCH_UP_WALL_S` of wall time per
-callback (the rest are skipped and counted). A step that misses its deadline (on the
-system clock: finished later than one period after its due time; on either clock: took
-longer than dt of wall time) is an overrun; a step run late because the timer fired
-late, but within its deadline, is counted as a catch-up step. A step whose substeps
-would take longer than ``step_budget_share`` x dt runs fewer of them and is counted as
-degraded. Outputs are stamped with their step's time.
+that is due (:mod:`.step_loop`: catch-up limits, overruns, skipped and catch-up steps).
+With ``lockstep`` an input that completes a set (every input of every wheel received
+since the last step) runs the next step at once, up to one period before its due time,
+so a simulator that sends its state at the step rate gets the wrench without waiting
+for the grid. A step whose substeps would take longer than ``step_budget_share`` x dt
+runs fewer of them and is counted as degraded. Outputs are stamped with their step's time.
 
 Outputs: the wrench of every wheel every ``publish_divisor`` steps; its spoke phases
 and its spoke cloud with every ``phase_divisor``-th wrench only (default 10: 100 Hz at
-1 kHz steps), stamped like that wrench. The wrench and the phases are published as CDR
-bytes written into per-wheel templates, and the node runs on rclpy's events executor
+1 kHz steps), stamped like that wrench. The wrench, the phases and the cloud are published as
+CDR bytes written into per-wheel templates, and the node runs on rclpy's events executor
 where rclpy has it (see :func:`make_executor`).
 
 Parameters: a change applies or is refused with a reason naming the parameter and the
@@ -36,7 +35,6 @@ SIGINT and SIGTERM end the node and close its recording within about 0.1 s.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any, Callable
@@ -52,7 +50,6 @@ from rclpy.parameter import Parameter
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from rosgraph_msgs.msg import Clock as ClockMsg
-from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import UInt8MultiArray
 from std_srvs.srv import SetBool
@@ -64,20 +61,16 @@ from ..model.kernel import compile_kernels
 from ..model.kernel import describe as describe_kernel
 from . import messages as m
 from .diagnostics import MAX_SUBSTEPS_KEY, Diagnostics, StepStats, substep_limits_text
-from .inputs import Drops, WheelInputs
+from .inputs import Drops
 from .node_params import NodeConfig, declare, read_config, spec_of
 from .param_changes import checked_change
 from .param_specs import normalized
 from .recorder import Recorder
 from .spin import run
-from .spoke_cloud import spoke_cloud
+from .step_loop import StepLoop, Throttle, WheelPorts
 from .stepper import Stepper
 
 NODE_NAME = "tire_terrain_node"
-#: Most model steps one timer callback runs; older due steps are skipped and counted.
-MAX_CATCH_UP = 100
-#: Most wall time one timer callback spends catching up [s]; the rest is skipped and counted.
-CATCH_UP_WALL_S = 0.25
 #: Largest input message handled [bytes]; a larger one (a JointState of 64 wheels is ~5 kB) is dropped
 #: undecoded, so that no single message can hold the executor for long.
 MAX_INPUT_BYTES = 1 << 20
@@ -86,37 +79,6 @@ INPUT_QOS = qos_profile_sensor_data
 OUTPUT_QOS = QoSProfile(depth=10)
 #: An input handler: takes a message and its receipt time, returns the drops.
 _Handler = Callable[[Any, int], Drops]
-
-
-class _Throttle:
-    """At most one message per period [s] of the steady clock.
-
-    rclpy's ``throttle_duration_sec`` looks up its call site on every call (about 0.2 ms),
-    too much for a path that a bad input stream hits hundreds of times a second.
-    """
-
-    def __init__(self, period_s: float) -> None:
-        self.period_s = period_s
-        self._next = -math.inf
-
-    def due(self) -> bool:
-        now = time.monotonic()
-        if now < self._next:
-            return False
-        self._next = now + self.period_s
-        return True
-
-
-class _WheelPorts:
-    """The ROS side of one wheel: its publishers and the templates of its message bytes."""
-
-    def __init__(self, wheel: WheelInputs, wrench_pub: Publisher, phase_pub: Publisher,
-                 cloud_pub: Publisher | None) -> None:
-        self.wheel, self.wrench_pub, self.phase_pub, self.cloud_pub = wheel, wrench_pub, phase_pub, cloud_pub
-        self.wrench_topic, self.phase_topic = wrench_pub.topic_name, phase_pub.topic_name
-        self.cloud_topic = "" if cloud_pub is None else cloud_pub.topic_name
-        self.wrench = m.WrenchEncoder(wheel.cfg.frame_id)
-        self.phases = m.PhasesEncoder(wheel.cfg.tire.spokes)
 
 
 class TireTerrainNode(Node):
@@ -144,13 +106,15 @@ class TireTerrainNode(Node):
         limits = self._stepper.budget_substeps(cfg.step_budget_share * self._stepper.schedule.dt_s)
         self._stats = StepStats()
         self._diagnostics = Diagnostics(NODE_NAME, self._stepper, self._stats)
-        self._ports: dict[str, _WheelPorts] = {}
+        self._ports: dict[str, WheelPorts] = {}
         self._pending: NodeConfig | None = None
         self._marker_pub: Publisher | None = None
-        self._drop_log, self._error_log = _Throttle(1.0), _Throttle(1.0)
+        self._drop_log, self._error_log = Throttle(1.0), Throttle(1.0)
         recorded: dict[str, tuple[str, QoSProfile]] = {}
         self._create_interfaces(recorded)
         self._recorder = Recorder(recorded, self.get_fully_qualified_name(), self._on_recording_failed)
+        self._loop = StepLoop(self._stepper, self._stats, self._ports, self._recorder, self.get_logger(),
+                              lambda: self._step_timer.reset())
         self._step_timer = self.create_timer(self._stepper.schedule.dt_s, self._on_step)
         self.create_timer(1.0 / cfg.diagnostics_rate_hz, self._on_diagnostics,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -186,7 +150,7 @@ class TireTerrainNode(Node):
                 height_type = Odometry if cfg.height_source == "odometry" else PoseStamped
                 self._subscribe(height_type, cfg.height_topic, f"{cfg.name}.height_topic",
                                 lambda msg, now, name=cfg.name: stepper.height(name, msg, now), recorded)
-            self._ports[cfg.name] = _WheelPorts(
+            self._ports[cfg.name] = WheelPorts(
                 wheel, self._publish_on(WrenchStamped, cfg.wrench_topic, f"{cfg.name}.wrench_topic", recorded),
                 self._publish_on(UInt8MultiArray, cfg.phase_topic, f"{cfg.name}.phase_topic", recorded),
                 self._publish_on(PointCloud2, cfg.spoke_cloud_topic, f"{cfg.name}.spoke_cloud_topic", recorded)
@@ -234,6 +198,8 @@ class TireTerrainNode(Node):
         stats = self._stats
         stats.inputs += 1
         stats.input_time_s += time.perf_counter() - began
+        if handler is not None and self._cfg.lockstep:  # the step it may run is timed as a step
+            self._loop.on_input(now, not self._sim_time())
 
     def _handle(self, topic: str, msg_type: type, data: bytes, handler: _Handler, now: int) -> None:
         if len(data) > MAX_INPUT_BYTES:
@@ -260,99 +226,11 @@ class TireTerrainNode(Node):
                 where = "" if wheel is None else f"wheel {wheel}: "
                 self.get_logger().warning(f"{where}dropped input, {str(exc)[:300]}")
 
-    # -- stepping ---------------------------------------------------------------------
+    # -- stepping -------------------------------------------------------------------------
 
     def _on_step(self) -> None:
-        """Run the steps that are due (at most MAX_CATCH_UP and CATCH_UP_WALL_S), counting overruns,
-        skipped and degraded steps."""
-        now = self._now_ns()
-        stepper, stats = self._stepper, self._stats
-        schedule = stepper.schedule
-        if now <= 0:  # simulated time has not started
-            return
-        if schedule.start_ns is None or now < schedule.time_ns(schedule.index):
-            jumped = schedule.start_ns is not None
-            if jumped:
-                stats.clock_jumps_back += 1
-                self.get_logger().warning("clock jumped back: model reset, inputs wait for new messages")
-            # the timer ticks on its own grid (its creation time + k period); restarted now, it ticks
-            # just after each step's due time instead of up to a period later
-            self._step_timer.reset()
-            stepper.start(now, clock_jumped_back=jumped)
-            return
-        due = schedule.due(now)
-        run = min(due, MAX_CATCH_UP)
-        if due > run:
-            schedule.skip(due - run)
-            stats.skipped_steps += due - run
-        # sim time jumps with /clock: only the compute budget counts; on the system clock the node's
-        # clock is time.time_ns(), read here without building a Time per step
-        deadline_check = not self._sim_time()
-        callback_began = time.perf_counter()
-        for i in range(run):
-            began = time.perf_counter()
-            if i and began - callback_began > CATCH_UP_WALL_S:
-                schedule.skip(run - i)
-                stats.skipped_steps += run - i
-                break
-            due_ns = self._step()
-            wall = time.perf_counter() - began
-            stats.steps += 1
-            stats.step_time_sum_s += wall
-            stats.step_time_max_s = max(stats.step_time_max_s, wall)
-            late = deadline_check and time.time_ns() > due_ns + schedule.dt_ns
-            if wall > schedule.dt_s or late:
-                stats.overruns += 1
-            elif i < run - 1:
-                stats.catch_up_steps += 1
-
-    def _step(self) -> int:
-        """Run one model step of every wheel group; returns the step's due time [ns]."""
-        began = time.perf_counter()
-        result = self._stepper.step()
-        self._stats.model_time_s += time.perf_counter() - began
-        for exc in result.errors:
-            self._stats.model_errors += 1
-            if self._error_log.due():
-                self.get_logger().error(f"model step refused: {exc}")
-        self._stats.degraded_steps += result.degraded
-        if result.publish:
-            began = time.perf_counter()
-            self._publish_step(result.time_ns, result.phases)
-            self._stats.publish_time_s += time.perf_counter() - began
-        return result.time_ns
-
-    def _publish_step(self, t_ns: int, with_phases: bool) -> None:
-        """Publish (and record) the wrench of every wheel, and with ``with_phases`` its spoke phases
-        and spoke cloud, stamped like the wrench.
-
-        The wrench and the phases go out as CDR bytes written into per-wheel templates: no
-        message object is built per step. The cloud (its size changes with the contact) is
-        built and serialized once per publication.
-        """
-        ports_of, recorder = self._ports, self._recorder
-        anchors: dict[int, Any] = {}  # per model: the anchors of all its wheels, computed once
-        for out in self._stepper.outputs():
-            ports = ports_of[out.wheel.cfg.name]
-            wrench = ports.wrench.encode(t_ns, out.wrench)
-            ports.wrench_pub.publish(wrench)
-            phases = cloud = None
-            if with_phases:
-                phases = ports.phases.encode(out.phase)
-                ports.phase_pub.publish(phases)
-                if ports.cloud_pub is not None:
-                    if id(out.model) not in anchors:
-                        anchors[id(out.model)] = out.model.spoke_points(lateral=True)["anchor"]
-                    cloud = serialize_message(spoke_cloud(out.model, out.row, m.to_stamp(t_ns),
-                                                          ports.wrench.frame_id, anchors[id(out.model)]))
-                    ports.cloud_pub.publish(cloud)
-            if recorder.active:
-                recorder.write_raw(ports.wrench_topic, wrench, t_ns)
-                if phases is not None:
-                    recorder.write_raw(ports.phase_topic, phases, t_ns)
-                if cloud is not None:
-                    recorder.write_raw(ports.cloud_topic, cloud, t_ns)
-        self._stats.published_steps += 1
+        """The step timer: run the steps that are due (:meth:`.StepLoop.run_due`)."""
+        self._loop.run_due(self._now_ns(), not self._sim_time())
 
     # -- diagnostics ------------------------------------------------------------------
 
@@ -420,9 +298,7 @@ class TireTerrainNode(Node):
             limits = stepper.budget_substeps(cfg.step_budget_share * stepper.schedule.dt_s)
             self.get_logger().info(f"at most {limits} substeps per step")
         for wheel_cfg in cfg.wheels:
-            ports = self._ports[wheel_cfg.name]
-            if ports.wrench.frame_id != wheel_cfg.frame_id:
-                ports.wrench = m.WrenchEncoder(wheel_cfg.frame_id)
+            self._ports[wheel_cfg.name].set_frame(wheel_cfg.frame_id)
         for group in stepper.set_wheels(cfg.wheels):
             names = ", ".join(w.cfg.name for w in group.wheels)
             self.get_logger().info(f"tyre of {names} now {', '.join(_describe(w.cfg.tire) for w in group.wheels)}")

@@ -165,6 +165,10 @@ GLOBAL: dict[str, Spec] = {
     "diagnostics_rate_hz": Spec("float", 10.0, "rate of /diagnostics and of the markers, on the steady clock [Hz]",
                                 0.1, 1000.0, True),
     "markers": Spec("bool", False, "publish visualization_msgs/MarkerArray of the spokes on ~/spoke_markers"),
+    "lockstep": Spec("bool", False, "run the next step as soon as an input completes a set (every input of every "
+                                    "wheel received since the last step), up to one period dt before its due time, "
+                                    "instead of at its due time: for simulators that send the state at the step rate "
+                                    "and wait for the wrench"),
     "input_timeout_s": Spec("float", 0.1, "an input older than this is stale: WARN, and its rates no longer move "
                                           "the hub (positions and spin hold) [s]", 1e-3, 3600.0),
     "max_hub_speed_m_s": Spec("float", 100.0, "a hub twist with |vx|, |vy| or |vz| above this is dropped as "

@@ -230,6 +230,10 @@ class Stepper:
         self.by_name[name].height(msg, now_ns, drops)
         return drops
 
+    def inputs_complete(self) -> bool:
+        """Whether every input of every wheel has been accepted since the last step (a lock-step set)."""
+        return all(len(w.since_step) == len(w.kinds) for w in self.wheels)
+
     # -- stepping -------------------------------------------------------------------------
 
     def start(self, now_ns: int, clock_jumped_back: bool = False) -> None:
@@ -257,6 +261,8 @@ class Stepper:
         k, t_ns, dt = self.schedule.advance()
         errors: list[KinematicsError] = []
         degraded = False
+        for wheel in self.wheels:
+            wheel.since_step.clear()
         for group in self.groups:
             kins = [w.kinematics(t_ns, dt) for w in group.wheels]
             model = group.model
