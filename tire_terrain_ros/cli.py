@@ -59,7 +59,9 @@ def _bench(args: argparse.Namespace) -> int:
     if args.node:
         from .tools.bench_node import main as bench_node
 
-        return bench_node(args.config, duration_s=args.duration, as_json=args.json, null_model=args.null_model)
+        modes = {"both": ("timer", "lockstep"), "off": ("timer",), "on": ("lockstep",)}[args.lockstep]
+        return bench_node(args.config, duration_s=args.duration, as_json=args.json, null_model=args.null_model,
+                          modes=modes)
     if args.lateral:
         from .tools.bench_lateral import LateralCase
         from .tools.bench_lateral import main as bench_lateral
@@ -117,6 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, default=60.0, help="node benchmark duration [s] (3600: a soak run)")
     p.add_argument("--null-model", action="store_true",
                    help="with --node: a stand-in model that costs nothing, to show the node's own costs")
+    p.add_argument("--lockstep", choices=("both", "off", "on"), default="both",
+                   help="with --node: the node's lockstep parameter; both: one node of each, one after the other "
+                        "(default)")
     p.set_defaults(func=_bench)
     p = model_command("convergence", "dependence of the results on the spoke count and the input rate")
     p.add_argument("--slip-angle-deg", type=float, default=0.0, help="slip angle [deg]: compare F_y and M_z too")

@@ -9,6 +9,11 @@ driver share the host clock, so a wrench's arrival minus its stamp is its publis
 lateness plus transport. ``--null-model`` runs the node with a stand-in model
 (:mod:`.null_model`) to show the node's own costs; :mod:`.figures` computes and prints
 the figures, including the drift over a long (soak) run.
+
+One run measures the node in both stepping modes, one after the other, each in a node of
+its own for ``duration`` seconds: on its step timer (``lockstep`` false: a step runs at
+its due time, so an input waits 0 to 1 period for it) and in lock-step (the input that
+completes a set runs the next step at once).
 """
 from __future__ import annotations
 
@@ -17,6 +22,7 @@ import os
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import rclpy
 import yaml
@@ -30,17 +36,38 @@ from .driver import WARMUP_S, Driver, bench_params, proc_sample
 from .figures import figures, format_figures
 
 NULL_NODE = "tire_terrain_ros.tools.bench_node.null_model"
+#: The stepping modes measured, by name: the node's ``lockstep`` parameter.
+MODES = {"timer": False, "lockstep": True}
 
 
-def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null_model: bool = False) -> int:
-    """Run the benchmark and print its figures next to their targets; 0 when it ran.
+def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null_model: bool = False,
+         modes: tuple[str, ...] = tuple(MODES)) -> int:
+    """Run the benchmark in each of ``modes`` and print the figures next to their targets; 0 when all ran.
 
     With ``null_model`` the node steps :class:`~.null_model.NullWheels`: what remains is the
     node's own cost (inputs, publishing, executor, diagnostics).
     """
     if duration_s < 5.0:
         raise ValueError(f"--duration {duration_s:g}: the node benchmark needs at least 5 s")
-    params, tire = bench_params(config_path)
+    unknown = [mode for mode in modes if mode not in MODES]
+    if unknown or not modes:
+        raise ValueError(f"modes {list(modes)}: each must be one of {', '.join(MODES)}")
+    results: dict[str, Any] = {}
+    for mode in modes:
+        result = _run(config_path, duration_s, null_model, MODES[mode])
+        if result is None:
+            return 2
+        results[mode] = result
+        if not as_json:
+            print(format_figures(result), flush=True)
+    if as_json:
+        print(json.dumps(results, indent=2))
+    return 0
+
+
+def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool) -> dict[str, Any] | None:
+    """One node, one mode: its figures, or None (said why) when the node did not start."""
+    params, tire = bench_params(config_path, lockstep)
     domain = os.getpid() % 100 + 1
     os.environ.update({k: v for k, v in child_env(domain).items() if k.startswith("ROS_")})
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp_dir:
@@ -85,12 +112,10 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
                 executor.spin_once(timeout_sec=0.01)
         except DemoError as exc:
             print(f"tire-terrain bench --node: {exc}")
-            return 2
+            return None
         finally:
             executor.shutdown()
             node.destroy_node()
             rclpy.try_shutdown(context=context)
             stop(proc)
-    result = figures(driver, diags, samples, tire, (begin_ns, end_ns), duration_s, null_model)
-    print(json.dumps(result, indent=2) if as_json else format_figures(result))
-    return 0
+    return figures(driver, diags, samples, tire, (begin_ns, end_ns), duration_s, null_model, lockstep)

@@ -20,7 +20,8 @@ from .null_model import null_load_n
 _NS = 1_000_000_000
 #: Stepping counters read from the node's diagnostics (missing ones are NaN).
 DIAG_KEYS = ("steps", "skipped_steps", "overruns", "degraded_steps", "step_time_mean_us", "step_time_max_us",
-             "catch_up_steps", "time_model_s", "time_publish_s", "time_inputs_s", "time_diagnostics_s",
+             "catch_up_steps", "lockstep_steps", "time_model_s", "time_publish_s", "time_inputs_s",
+             "time_diagnostics_s",
              "inputs_handled")
 COMPONENTS = ("model", "publish", "inputs", "diagnostics")
 
@@ -103,7 +104,8 @@ def _blocks(driver: Driver, d: dict[str, np.ndarray], samples: list[tuple[float,
 
 
 def figures(driver: Driver, diags: list[tuple[int, dict[str, str]]], samples: list[tuple[float, float, float, float]],
-            tire: Any, window: tuple[int, int], duration_s: float, null_model: bool) -> dict[str, Any]:
+            tire: Any, window: tuple[int, int], duration_s: float, null_model: bool,
+            lockstep: bool = False) -> dict[str, Any]:
     """Every figure of one run, as a JSON-able mapping with the targets and whether each is met."""
     begin_ns, end_ns = window
     d = _diag_series([(t, kv) for t, kv in diags if begin_ns <= t <= end_ns])
@@ -136,6 +138,7 @@ def figures(driver: Driver, diags: list[tuple[int, dict[str, str]]], samples: li
     skipped = int(_delta(d, "skipped_steps")) if len(steps) else -1
     degraded = _delta(d, "degraded_steps")
     catch_up = _delta(d, "catch_up_steps")
+    early = _delta(d, "lockstep_steps")
     components = {c: _delta(d, f"time_{c}_s") / span_s for c in COMPONENTS}
     components["executor_and_rest"] = cpu_mean - sum(v for v in components.values() if math.isfinite(v))
     inputs_per_s = _delta(d, "inputs_handled") / span_s
@@ -145,10 +148,12 @@ def figures(driver: Driver, diags: list[tuple[int, dict[str, str]]], samples: li
     overrun_share = overruns / total_steps if total_steps else float("nan")
     return {
         "setup": {"wheels": len(WHEELS), "spokes": SPOKES, "rate_hz": RATE_HZ, "input_rate_hz": INPUT_RATE_HZ,
-                  "duration_s": duration_s, "radius_m": tire.radius_m, "model": "null" if null_model else "spoke"},
+                  "duration_s": duration_s, "radius_m": tire.radius_m, "model": "null" if null_model else "spoke",
+                  "mode": "lockstep" if lockstep else "timer"},
         "model_steps_per_s": model_rate, "overruns": overruns, "overrun_share": overrun_share,
         "skipped_steps": skipped, "degraded_steps": None if math.isnan(degraded) else int(degraded),
         "catch_up_steps": None if math.isnan(catch_up) else int(catch_up),
+        "lockstep_steps": None if math.isnan(early) else int(early),
         "publish_rate_hz": {"min": min(rates.values()), "max": max(rates.values())},
         "step_time_us": {"window_mean_p50": _pct(window_means, 50), "window_mean_p99": _pct(window_means, 99),
                          "max": float(d["step_time_max_us"][-1]) if len(d["t"]) else float("nan")},
@@ -186,7 +191,8 @@ def format_figures(f: dict[str, Any]) -> str:
         ("model steps per second", f"{f['model_steps_per_s']:.1f} ({f['skipped_steps']} skipped)",
          f"{s['rate_hz']:g} exactly", mark(met["model_rate"])),
         ("overruns", f"{f['overruns']} ({100 * f['overrun_share']:.2f}% of steps)", "< 1%", mark(met["overruns"])),
-        ("degraded / catch-up steps", f"{f['degraded_steps']} / {f['catch_up_steps']}", "", ""),
+        ("degraded / catch-up / lock-step steps",
+         f"{f['degraded_steps']} / {f['catch_up_steps']} / {f['lockstep_steps']}", "", ""),
         ("wrench rate per wheel", f"{pr['min']:.1f} .. {pr['max']:.1f} Hz", f"{s['rate_hz']:g} Hz +- 1%",
          mark(met["publish_rate"])),
         ("step time p50 / p99 (0.1 s means)", f"{st['window_mean_p50']:.0f} / {st['window_mean_p99']:.0f} us",
@@ -195,7 +201,8 @@ def format_figures(f: dict[str, Any]) -> str:
         ("stamp intervals not 1/rate", f"{f['stamp_intervals']['not_1ms']} of {f['stamp_intervals']['total']}",
          "0", ""),
         ("arrival - stamp p50 / p99 / max", f"{late['p50']:.2f} / {late['p99']:.2f} / {late['max']:.1f} ms", "", ""),
-        ("input-to-wrench latency p50 / p90 / p99", f"{lat['p50']:.2f} / {lat['p90']:.2f} / {lat['p99']:.2f} ms "
+        ("input-to-wrench latency p50 / p90 / p99 / max", f"{lat['p50']:.2f} / {lat['p90']:.2f} / {lat['p99']:.2f} / "
+         f"{lat['max']:.2f} ms "
          f"({lat['samples']} inputs, {lat['unseen']} unseen)", "p99 < 1 ms", mark(met["latency_p99"])),
         ("node CPU (all its threads) / one core", f"{100 * f['cpu_share']['mean']:.0f}% mean "
          f"({100 * f['cpu_share']['start']:.0f}% start, {100 * f['cpu_share']['end']:.0f}% end)", "< 50%",
@@ -212,7 +219,8 @@ def format_figures(f: dict[str, Any]) -> str:
          f"{len(f['blocks'])} blocks", "", ""),
     ]
     width = [max(len(r[i]) for r in rows) for i in range(3)]
-    lines = [f"node benchmark ({s['model']} model): {s['wheels']} wheels x {s['spokes']} spokes at {s['rate_hz']:g} "
+    lines = [f"node benchmark ({s['model']} model, {s['mode']} stepping): {s['wheels']} wheels x {s['spokes']} "
+             f"spokes at {s['rate_hz']:g} "
              f"Hz, inputs at {s['input_rate_hz']:g} Hz, {s['duration_s']:g} s measured after {WARMUP_S:g} s warm-up"]
     lines += [f"{r[0]:<{width[0]}}  {r[1]:<{width[1]}}  {r[2]:<{width[2]}}  {r[3]}".rstrip() for r in rows]
     if len(f["blocks"]) > 1:
