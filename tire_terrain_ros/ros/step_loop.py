@@ -170,27 +170,30 @@ class StepLoop:
         return result.time_ns
 
     def _publish(self, t_ns: int, with_phases: bool) -> None:
-        """Publish (and record) the wrench of every wheel, and with ``with_phases`` its spoke phases and
-        spoke cloud, stamped like the wrench."""
+        """Publish (and record) the wrench of every wheel, then, with ``with_phases``, the spoke phases and
+        spoke clouds stamped like them: no wrench waits for another wheel's cloud."""
         ports_of, recorder = self.ports, self.recorder
-        anchors: dict[int, Any] = {}  # per model: the anchors of all its wheels, computed once
-        for out in self.stepper.outputs():
+        outputs = self.stepper.outputs()
+        for out in outputs:
             ports = ports_of[out.wheel.cfg.name]
             wrench = ports.wrench.encode(t_ns, out.wrench)
             ports.wrench_pub.publish(wrench)
-            phases = cloud = None
-            if with_phases:
+            if recorder.active:
+                recorder.write_raw(ports.wrench_topic, wrench, t_ns)
+        if with_phases:
+            anchors: dict[int, Any] = {}  # per model: the anchors of all its wheels, computed once
+            for out in outputs:
+                ports = ports_of[out.wheel.cfg.name]
                 phases = ports.phases.encode(out.phase)
                 ports.phase_pub.publish(phases)
+                cloud = None
                 if ports.cloud_pub is not None:
                     if id(out.model) not in anchors:
                         anchors[id(out.model)] = out.model.spoke_points(lateral=True)["anchor"]
                     cloud = ports.cloud.encode(t_ns, out.model, out.row, anchors[id(out.model)])
                     ports.cloud_pub.publish(cloud)
-            if recorder.active:
-                recorder.write_raw(ports.wrench_topic, wrench, t_ns)
-                if phases is not None:
+                if recorder.active:
                     recorder.write_raw(ports.phase_topic, phases, t_ns)
-                if cloud is not None:
-                    recorder.write_raw(ports.cloud_topic, cloud, t_ns)
+                    if cloud is not None:
+                        recorder.write_raw(ports.cloud_topic, cloud, t_ns)
         self.stats.published_steps += 1
