@@ -56,17 +56,23 @@ class SetSender:
         return sum(arrival < stamp for arrival, stamp in self.wrenches[since:])
 
     def run_sets(self, count: int, parts: tuple[str, ...] = ("joint", "twist", "pose")) -> None:
-        """``count`` sets at 0.13 s: out of phase with the 0.05 s step grid, so each lands anywhere in a period."""
+        """``count`` sets at 0.13 s: out of phase with the 0.05 s step grid, so each lands anywhere in a period.
+        A second set follows each after 5 ms, mostly before the due time of a step the first ran early: it
+        waits for the grid (at most one period ahead), and it is no clock jump back."""
         for _ in range(count):
             self.send(parts)
-            self.ros.spin_for(0.13)
+            self.ros.spin_for(0.005)
+            self.send(parts)
+            self.ros.spin_for(0.125)
 
 
 def _lockstep_steps(ros: RosClient, diags: list[DiagnosticArray]) -> int:
-    """The node's lock-step count in its newest stepping status, from a status sent after this call."""
+    """The node's lock-step count in its newest stepping status, from a status sent after this call; an
+    input after a step run early, before that step's time, is no clock jump back."""
     seen = len(diags)
     ros.spin_until(lambda: len(diags) > seen + 1, "two more /diagnostics", 10.0)
     (status,) = [s for s in diags[-1].status if s.name == DIAG_NODE]
+    assert values(status)["clock_jumps_back"] == "0"
     return int(values(status)["lockstep_steps"])
 
 
@@ -87,11 +93,11 @@ def test_lockstep_runs_the_step_a_complete_set_starts_before_its_due_time(ros: R
     before = len(sender.wrenches)
     sender.run_sets(SETS)
     early = sender.early(before)
-    # each complete set runs one step early (a set delayed past the step's due time runs it late, as the timer
-    # would): at least half of them on any machine, and only those
-    assert SETS // 2 <= early <= SETS
+    # the first set of each pair runs one step early (a set delayed past the step's due time runs it late, as
+    # the timer would): at least half of them on any machine; the second does only if the first's step is due
+    assert SETS // 2 <= early <= 2 * SETS
     counted = _lockstep_steps(ros, diags)
-    assert early <= counted <= SETS
+    assert early <= counted <= 2 * SETS
     stamps = [s for _, s in sender.wrenches[before:]]
     period_ns = round(1e9 / RATE_HZ)
     assert all(b - a == period_ns for a, b in zip(stamps, stamps[1:]))  # the grid and its stamps unchanged

@@ -90,6 +90,13 @@ class StepLoop:
         self.stepper, self.stats, self.ports, self.recorder = stepper, stats, ports, recorder
         self._logger, self._restart_timer = logger, restart_timer
         self._error_log = Throttle(1.0)
+        self._early_at: int | None = None  # the clock when the last step ran before its time (lock-step)
+
+    def _jumped_back(self, now: int) -> bool:
+        """Whether the clock reads earlier than when the last step ran: its time, or for a lock-step step
+        run before its time, the clock then."""
+        schedule = self.stepper.schedule
+        return now < (schedule.time_ns(schedule.index) if self._early_at is None else self._early_at)
 
     def run_due(self, now: int, system_clock: bool) -> None:
         """Run the steps due at ``now`` [ns] (at most MAX_CATCH_UP and CATCH_UP_WALL_S), counting overruns,
@@ -102,7 +109,7 @@ class StepLoop:
         schedule = stepper.schedule
         if now <= 0:  # simulated time has not started
             return
-        if schedule.start_ns is None or now < schedule.time_ns(schedule.index):
+        if schedule.start_ns is None or self._jumped_back(now):
             jumped = schedule.start_ns is not None
             if jumped:
                 stats.clock_jumps_back += 1
@@ -111,12 +118,15 @@ class StepLoop:
             # just after each step's due time instead of up to a period later
             self._restart_timer()
             stepper.start(now, clock_jumped_back=jumped)
+            self._early_at = None
             return
         due = schedule.due(now)
         run = min(due, MAX_CATCH_UP)
         if due > run:
             schedule.skip(due - run)
             stats.skipped_steps += due - run
+        if run:
+            self._early_at = None
         callback_began = time.perf_counter()
         for i in range(run):
             began = time.perf_counter()
@@ -134,10 +144,11 @@ class StepLoop:
         schedule = stepper.schedule
         if schedule.start_ns is None or not stepper.inputs_complete():
             return
-        if schedule.due(now) or now < schedule.time_ns(schedule.index):  # the timer's work (or a jump back)
+        if schedule.due(now) or self._jumped_back(now):  # the timer's work
             self.run_due(now, system_clock)
         elif schedule.time_ns(schedule.index + 1) - now < schedule.dt_ns:
             self.stats.lockstep_steps += 1
+            self._early_at = now
             self._timed_step(time.perf_counter(), system_clock)
 
     def _timed_step(self, began: float, system_clock: bool) -> bool:
