@@ -25,7 +25,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Protocol
+
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
 
 from ..model import TireParams
 from . import messages as m
@@ -214,7 +217,7 @@ class WheelInputs:
         self.spin_rad, self.spin_rate_rad_s = position, velocity
         self._accept("joint", stamp, now_ns, ok is None)
 
-    def twist(self, msg: Any, now_ns: int, drops: Drops) -> None:
+    def twist(self, msg: TwistStamped, now_ns: int, drops: Drops) -> None:
         """Take the hub velocity from a ``TwistStamped``."""
         try:
             vx, vy, vz = m.twist_velocity(msg)
@@ -236,7 +239,7 @@ class WheelInputs:
         self.vx_m_s, self.vy_m_s, self.vz_m_s = vx, vy, vz
         self._accept("twist", stamp, now_ns, ok is None)
 
-    def height(self, msg: Any, now_ns: int, drops: Drops) -> None:
+    def height(self, msg: Odometry | PoseStamped, now_ns: int, drops: Drops) -> None:
         """Take the hub position from an ``Odometry`` or ``PoseStamped``."""
         try:
             x, height = m.hub_position(msg)

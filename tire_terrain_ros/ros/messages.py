@@ -9,7 +9,7 @@ from __future__ import annotations
 import array
 import math
 import struct
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence, Union
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -34,6 +34,9 @@ DROP_REASONS = ("non_finite", "stamp_backwards", "unknown_joint", "malformed", "
 PHASE_RGB = {Phase.FREE: (0.6, 0.6, 0.6), Phase.STICK: (0.1, 0.8, 0.1),
              Phase.FORWARD_SLIP: (0.9, 0.2, 0.1), Phase.BACKWARD_SLIP: (0.1, 0.3, 0.9),
              Phase.LATERAL_SLIP: (1.0, 0.6, 0.0)}
+
+#: A value of a diagnostic status, shown as text (see :func:`diagnostic_status`).
+DiagnosticValue = Union[bool, int, float, str, np.bool_, np.number]
 
 #: Diagnostic levels by name.
 OK, WARN, ERROR = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR
@@ -247,7 +250,7 @@ def _offset(data: bytes, field: bytes) -> int:
     return at
 
 
-def _text(value: Any) -> str:
+def _text(value: DiagnosticValue) -> str:
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
     if isinstance(value, (float, np.floating)):
@@ -256,7 +259,7 @@ def _text(value: Any) -> str:
 
 
 def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
-                      values: Mapping[str, Any]) -> DiagnosticStatus:
+                      values: Mapping[str, DiagnosticValue]) -> DiagnosticStatus:
     """One status with its values as key/value text (floats to 6 significant digits)."""
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
                             values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])

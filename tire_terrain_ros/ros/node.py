@@ -37,13 +37,14 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Any, Callable
+from typing import Callable, TypedDict, TypeVar, Unpack
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.exceptions import InvalidTopicNameException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -77,8 +78,23 @@ MAX_INPUT_BYTES = 1 << 20
 #: Inputs: best effort matches reliable and best-effort publishers alike.
 INPUT_QOS = qos_profile_sensor_data
 OUTPUT_QOS = QoSProfile(depth=10)
-#: An input handler: takes a message and its receipt time, returns the drops.
-_Handler = Callable[[Any, int], Drops]
+_MsgT = TypeVar("_MsgT")
+#: An input handler: takes a message of its topic's type and its receipt time, returns the drops.
+_Handler = Callable[[_MsgT, int], Drops]
+
+
+class NodeOptions(TypedDict, total=False):
+    """Options of ``rclpy.node.Node`` the node passes on (the name and the automatic declaration are its own)."""
+
+    context: Context | None
+    cli_args: list[str] | None
+    namespace: str | None
+    use_global_arguments: bool
+    enable_rosout: bool
+    start_parameter_services: bool
+    parameter_overrides: list[Parameter] | None
+    allow_undeclared_parameters: bool
+    enable_logger_service: bool
 
 
 class TireTerrainNode(Node):
@@ -93,7 +109,8 @@ class TireTerrainNode(Node):
         RecordingError: ``record`` is true and the bag cannot be created.
     """
 
-    def __init__(self, model_factory: Callable[[list[TireParams]], SpokeWheels] = SpokeWheels, **kwargs: Any) -> None:
+    def __init__(self, model_factory: Callable[[list[TireParams]], SpokeWheels] = SpokeWheels,
+                 **kwargs: Unpack[NodeOptions]) -> None:
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True, **kwargs)
         self._declared = set(declare(self))
         cfg = self._cfg = read_config(self._values())
@@ -132,7 +149,7 @@ class TireTerrainNode(Node):
 
     # -- set-up -----------------------------------------------------------------------
 
-    def _values(self) -> dict[str, Any]:
+    def _values(self) -> dict[str, object]:
         return {p.name: p.value for p in self.get_parameters(sorted(self._declared))}
 
     def _sim_time(self) -> bool:
@@ -159,7 +176,7 @@ class TireTerrainNode(Node):
         if self._sim_time():  # recorded, so that a replay can drive the clock
             self._subscribe(ClockMsg, "/clock", "use_sim_time", None, recorded)
 
-    def _subscribe(self, msg_type: type, topic: str, param: str, handler: _Handler | None,
+    def _subscribe(self, msg_type: type[_MsgT], topic: str, param: str, handler: _Handler[_MsgT] | None,
                    recorded: dict[str, tuple[str, QoSProfile]]) -> None:
         resolved: list[str] = []
 
@@ -189,7 +206,7 @@ class TireTerrainNode(Node):
         clock = self.get_clock()
         return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
 
-    def _on_input(self, topic: str, msg_type: type, data: bytes, handler: _Handler | None) -> None:
+    def _on_input(self, topic: str, msg_type: type[_MsgT], data: bytes, handler: _Handler[_MsgT] | None) -> None:
         began = time.perf_counter()
         now = self._now_ns()
         self._recorder.write_raw(topic, data, now)
@@ -201,7 +218,7 @@ class TireTerrainNode(Node):
         if handler is not None and self._cfg.lockstep:  # the step it may run is timed as a step
             self._loop.on_input(now, not self._sim_time())
 
-    def _handle(self, topic: str, msg_type: type, data: bytes, handler: _Handler, now: int) -> None:
+    def _handle(self, topic: str, msg_type: type[_MsgT], data: bytes, handler: _Handler[_MsgT], now: int) -> None:
         if len(data) > MAX_INPUT_BYTES:
             self._log_drops([self._stepper.drop_malformed(f"{topic}: {len(data)} bytes, too large (at most "
                                                           f"{MAX_INPUT_BYTES})")])

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, Callable
+from typing import Callable
 
+import numpy as np
+from numpy.typing import NDArray
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.publisher import Publisher
 
@@ -86,7 +88,7 @@ class StepLoop:
     """
 
     def __init__(self, stepper: Stepper, stats: StepStats, ports: dict[str, WheelPorts], recorder: Recorder,
-                 logger: RcutilsLogger, restart_timer: Callable[[], Any]) -> None:
+                 logger: RcutilsLogger, restart_timer: Callable[[], None]) -> None:
         self.stepper, self.stats, self.ports, self.recorder = stepper, stats, ports, recorder
         self._logger, self._restart_timer = logger, restart_timer
         self._error_log = Throttle(1.0)
@@ -192,7 +194,7 @@ class StepLoop:
             if recorder.active:
                 recorder.write_raw(ports.wrench_topic, wrench, t_ns)
         if with_phases:
-            anchors: dict[int, Any] = {}  # per model: the anchors of all its wheels, computed once
+            anchors: dict[int, NDArray[np.float64]] = {}  # per model: the anchors of all its wheels, computed once
             for out in outputs:
                 ports = ports_of[out.wheel.cfg.name]
                 phases = ports.phases.encode(out.phase)

@@ -22,9 +22,12 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 
 from ..model import KinematicsError, SpokeWheels, TireParams
 from . import messages as m
@@ -205,7 +208,7 @@ class Stepper:
         self._drop(m.InputError("malformed", detail), drops)
         return drops[0]
 
-    def joint_state(self, msg: Any, now_ns: int) -> Drops:
+    def joint_state(self, msg: JointState, now_ns: int) -> Drops:
         """Take the spin of every configured joint in a ``JointState``; returns the drops (wheel, error)."""
         drops: Drops = []
         try:
@@ -218,13 +221,13 @@ class Stepper:
             self.by_joint[joint].joint(entry, stamp, now_ns, drops)
         return drops
 
-    def twist(self, name: str, msg: Any, now_ns: int) -> Drops:
+    def twist(self, name: str, msg: TwistStamped, now_ns: int) -> Drops:
         """Take the hub velocity of wheel ``name`` from a ``TwistStamped``; returns the drops."""
         drops: Drops = []
         self.by_name[name].twist(msg, now_ns, drops)
         return drops
 
-    def height(self, name: str, msg: Any, now_ns: int) -> Drops:
+    def height(self, name: str, msg: Odometry | PoseStamped, now_ns: int) -> Drops:
         """Take the hub position of wheel ``name`` from an ``Odometry`` or ``PoseStamped``; returns the drops."""
         drops: Drops = []
         self.by_name[name].height(msg, now_ns, drops)
