@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Mapping
 
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
@@ -32,7 +32,8 @@ from rclpy.node import Node
 from ..model import INF, VARIANTS, ParameterError, TireParams
 from ..model.config import DEFAULT_WHEELS, TIRE_PREFIX, ConfigError, wheel_names
 from .inputs import InputLimits
-from .param_specs import GLOBAL, UNSET, WHEELS_SPEC, Spec, check, normalized, tire_defaults, tire_specs, wheel_specs
+from .param_specs import (GLOBAL, UNSET, WHEELS_SPEC, ParamValue, Spec, check, normalized, tire_defaults, tire_specs,
+                          wheel_specs)
 
 __all__ = ["NodeConfig", "WheelConfig", "declare", "node_config", "read_config", "spec_of", "tire_defaults",
            "wheel_tire"]
@@ -125,7 +126,7 @@ def declare(node: Node) -> list[str]:
              if name not in RCLPY_OWN}
     names: list[str] = []
 
-    def declare_one(name: str, spec: Spec, default: Any = None) -> Any:
+    def declare_one(name: str, spec: Spec, default: ParamValue | None = None) -> object:
         value = normalized(spec, given.pop(name, spec.default if default is None else default))
         if node.has_parameter(name):
             node.undeclare_parameter(name)
@@ -161,7 +162,7 @@ def declare(node: Node) -> list[str]:
     return names
 
 
-def _check_undeclared(node: Node, given: Mapping[str, Any], wheels: list[str], tire: Mapping[str, Any]) -> None:
+def _check_undeclared(node: Node, given: Mapping[str, object], wheels: list[str], tire: Mapping[str, Spec]) -> None:
     """An unknown tyre parameter is an error (a typo would silently keep a default); others are logged."""
     prefixes = (TIRE_PREFIX, *(f"{w}.{TIRE_PREFIX}" for w in wheels))
     for name in sorted(given):
@@ -174,7 +175,7 @@ def _check_undeclared(node: Node, given: Mapping[str, Any], wheels: list[str], t
 # -- reading ----------------------------------------------------------------------------
 
 
-def read_config(values: Mapping[str, Any]) -> NodeConfig:
+def read_config(values: Mapping[str, object]) -> NodeConfig:
     """Validate a flat ``name -> value`` mapping of the node's parameters.
 
     Raises:
@@ -192,21 +193,21 @@ def read_config(values: Mapping[str, Any]) -> NodeConfig:
     return NodeConfig(**glob, wheels=wheel_configs)
 
 
-def node_config(flat: Mapping[str, Any]) -> NodeConfig:
+def node_config(flat: Mapping[str, object]) -> NodeConfig:
     """The node's configuration from a flat parameter mapping (e.g. a parameter file), with the
     defaults the node declares: what the node would run with, for replays, rigs and tools.
 
     Raises:
         ParameterError: as :func:`read_config`.
     """
-    values: dict[str, Any] = {f"{TIRE_PREFIX}{k}": v for k, v in tire_defaults().items()}
+    values: dict[str, object] = {f"{TIRE_PREFIX}{k}": v for k, v in tire_defaults().items()}
     for key in VARIANTS.get(flat.get(f"{TIRE_PREFIX}variant", ""), ()):
         values[f"{TIRE_PREFIX}{key}"] = INF
     values.update(flat)
     return read_config(values)
 
 
-def wheel_tire_values(values: Mapping[str, Any], wheel: str) -> tuple[dict[str, Any], set[str]]:
+def wheel_tire_values(values: Mapping[str, object], wheel: str) -> tuple[dict[str, object], set[str]]:
     """The checked tyre mapping of one wheel and the keys it overrides.
 
     Per-wheel values win over shared ones; a per-wheel ``variant`` holds its rigid
@@ -218,8 +219,8 @@ def wheel_tire_values(values: Mapping[str, Any], wheel: str) -> tuple[dict[str, 
     """
     specs = tire_specs()
     own_prefix = f"{wheel}.{TIRE_PREFIX}"
-    shared: dict[str, Any] = {}
-    own: dict[str, Any] = {}
+    shared: dict[str, object] = {}
+    own: dict[str, object] = {}
     for name, value in values.items():
         if name.startswith(TIRE_PREFIX):
             key, into = name[len(TIRE_PREFIX):], shared
@@ -236,7 +237,7 @@ def wheel_tire_values(values: Mapping[str, Any], wheel: str) -> tuple[dict[str, 
     return {**shared, **own}, set(own)
 
 
-def wheel_tire(values: Mapping[str, Any], wheel: str) -> TireParams:
+def wheel_tire(values: Mapping[str, object], wheel: str) -> TireParams:
     """Validated tyre parameters of one wheel.
 
     Raises:
@@ -253,7 +254,7 @@ def wheel_tire(values: Mapping[str, Any], wheel: str) -> TireParams:
         raise ParameterError(f"{wheel}.{TIRE_PREFIX[:-1]}", mapping, f"refused by the model: {exc}") from None
 
 
-def _wheel(values: Mapping[str, Any], wheel: str, suffix: str) -> WheelConfig:
+def _wheel(values: Mapping[str, object], wheel: str, suffix: str) -> WheelConfig:
     tire = wheel_tire(values, wheel)
     specs = wheel_specs(wheel, suffix, tire.radius_m)
     got = {key: check(f"{wheel}.{key}", spec, values.get(f"{wheel}.{key}", spec.default))
@@ -264,7 +265,7 @@ def _wheel(values: Mapping[str, Any], wheel: str, suffix: str) -> WheelConfig:
     return WheelConfig(name=wheel, tire=tire, **got)
 
 
-def _wheels(raw: Any) -> list[str]:
+def _wheels(raw: object) -> list[str]:
     try:
         wheels = wheel_names({"wheels": list(raw) if isinstance(raw, (list, tuple)) else raw})
     except ConfigError:

@@ -7,7 +7,7 @@ of a running wheel are refused; any other failure is turned into a refusal too.
 """
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Mapping
 
 from rclpy.parameter import Parameter
 
@@ -18,12 +18,12 @@ from .param_specs import FIXED
 __all__ = ["checked_change"]
 
 
-def _named(name: str, value: Any) -> str:
+def _named(name: str, value: object) -> str:
     shown = value if not isinstance(value, str) or len(value) <= 80 else value[:80] + "..."
     return f"parameter '{name}' = {shown!r}"
 
 
-def checked_change(params: list[Parameter], declared: set[str], current: Mapping[str, Any],
+def checked_change(params: list[Parameter], declared: set[str], current: Mapping[str, object],
                    cfg: NodeConfig) -> NodeConfig | str:
     """The configuration after ``params`` (the node's own among them), or the reason it is refused.
 
@@ -40,7 +40,7 @@ def checked_change(params: list[Parameter], declared: set[str], current: Mapping
         return f"{given}: refused ({type(exc).__name__}: {exc})"
 
 
-def _checked(params: list[Parameter], declared: set[str], current: Mapping[str, Any],
+def _checked(params: list[Parameter], declared: set[str], current: Mapping[str, object],
              cfg: NodeConfig) -> NodeConfig | str:
     mine = [p for p in params if p.name in declared]
     wheels = [w.name for w in cfg.wheels]

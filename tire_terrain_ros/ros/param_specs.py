@@ -15,15 +15,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import MISSING, dataclass, fields, is_dataclass
-from typing import Any
+from typing import TypeGuard, Union
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
 from ..model import INF, VARIANTS, ParameterError, TireParams
 from ..model.effects import FIELD_DOCS, FIELD_LIMITS
 
+#: A parameter value as the node uses it, after :func:`check`.
+ParamValue = Union[bool, int, float, str, list[str]]
 #: Required tyre fields default to the bundled default tyre (config/tractor_rear_loam.yaml).
-DEFAULT_TIRE: dict[str, Any] = {"radius_m": 0.88, "spokes": 360, "k_w_par": 5.0e5, "k_w_perp": 1.0e6,
+DEFAULT_TIRE: dict[str, float] = {"radius_m": 0.88, "spokes": 360, "k_w_par": 5.0e5, "k_w_perp": 1.0e6,
                                 "k_f_par": 8.0e5, "k_f_perp": 1.5e6, "mu": 0.65}
 HEIGHT_SOURCES = ("odometry", "pose")
 #: Largest finite stiffness [N/m per rad]: beyond it the energies (F^2 / k) overflow; .inf is rigid.
@@ -43,7 +45,7 @@ class Spec:
     """
 
     kind: str
-    default: Any
+    default: ParamValue
     description: str
     low: float | None = None
     high: float | None = None
@@ -73,7 +75,7 @@ class Spec:
                     self.low, self.high, self.fixed, self.stiffness, self.choices)
 
 
-def _is_number(value: Any) -> bool:
+def _is_number(value: object) -> TypeGuard[int | float]:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
@@ -86,7 +88,7 @@ def _number_text(name: str, text: str, kind: str) -> int | float:
                                               "not text") from None
 
 
-def normalized(spec: Spec, value: Any) -> Any:
+def normalized(spec: Spec, value: object) -> object:
     """``value`` as the parameter's own type where it means one: numbers written as text (``ros2 param
     load`` reads a dumped ``.inf`` back as the text 'inf') and integers given for a float. Anything
     else is returned as it is, for :func:`check` to judge."""
@@ -106,7 +108,7 @@ def _span(spec: Spec) -> str:
     return f"[{spec.low:g}, {spec.high:g}]"
 
 
-def check(name: str, spec: Spec, value: Any) -> Any:
+def check(name: str, spec: Spec, value: object) -> ParamValue:
     """The value of parameter ``name`` as the node uses it.
 
     Raises:
@@ -248,9 +250,9 @@ _TIRE: dict[str, Spec] = {
 }
 
 
-def tire_defaults() -> dict[str, Any]:
+def tire_defaults() -> dict[str, ParamValue | None]:
     """Tyre parameter keys (without ``tire.``) and defaults; nested sets flatten to ``a.b``."""
-    out: dict[str, Any] = {"variant": ""}
+    out: dict[str, ParamValue | None] = {"variant": ""}
     for f in fields(TireParams):
         if f.default is not MISSING:
             default = f.default
@@ -265,7 +267,7 @@ def tire_defaults() -> dict[str, Any]:
     return out
 
 
-def _effect_spec(key: str, default: Any) -> Spec | None:
+def _effect_spec(key: str, default: ParamValue) -> Spec | None:
     """The spec of ``effects.<field>`` from the model's own limits and docs, or None for another key."""
     field = key[len("effects."):] if key.startswith("effects.") else None
     if field not in FIELD_LIMITS:
@@ -278,11 +280,12 @@ def _effect_spec(key: str, default: Any) -> Spec | None:
 def tire_specs() -> dict[str, Spec]:
     """Specs of the shared tyre parameters (without ``tire.``), defaults from the model's own."""
     out = {}
-    for key, default in tire_defaults().items():
+    for key, model_default in tire_defaults().items():
+        default = UNSET if model_default is None else model_default
         known = _TIRE.get(key) or _effect_spec(key, default)
         if known is None:  # a model field this table does not know yet: a plain number
             kind = "int" if isinstance(default, int) and not isinstance(default, bool) else "float"
             known = Spec(kind, default, "tyre model parameter (tire_terrain_ros.model)")
-        out[key] = Spec(known.kind, UNSET if default is None else default, known.description, known.low,
-                        known.high, known.fixed, known.stiffness, known.choices)
+        out[key] = Spec(known.kind, default, known.description, known.low, known.high, known.fixed,
+                        known.stiffness, known.choices)
     return out
