@@ -7,7 +7,7 @@ totals, so a monitor that misses a report loses nothing.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TypedDict
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from visualization_msgs.msg import MarkerArray
@@ -22,6 +22,15 @@ START_KEY = "schedule_start_ns"
 #: Key of a wheel's substep limit in its status, and of all of them in a recording's custom_data
 #: (``wheel=limit,...``; read by the replay).
 MAX_SUBSTEPS_KEY = "max_substeps"
+
+
+class NodeContext(TypedDict):
+    """Node-level values of the stepping status, which the stepper does not hold."""
+
+    rate_hz: float
+    clock: str  # 'sim' or 'system'
+    recording: str  # the bag being written, '' when none
+    recorded_messages: int
 
 
 def format_substep_limits(limits: dict[str, int | None]) -> str:
@@ -95,7 +104,7 @@ class Diagnostics:
     def _new(self, key: str, value: int) -> int:
         return value - self.reported.get(key, 0)
 
-    def array(self, now_ns: int, context: dict[str, Any]) -> DiagnosticArray:
+    def array(self, now_ns: int, context: NodeContext) -> DiagnosticArray:
         """All statuses at ``now_ns``; ``context`` adds node-level values (clock, rate, recording)."""
         statuses = [self._wheel(group, row, wheel, now_ns)
                     for group in self.stepper.groups for row, wheel in enumerate(group.wheels)]
@@ -123,7 +132,7 @@ class Diagnostics:
         if new_drops:
             problems.append(f"dropped {new_drops} input(s)")
         counts = model.phase_counts()[row]
-        values: dict[str, Any] = {
+        values: dict[str, m.DiagnosticValue] = {
             "force_x_n": model.force_x_n[row], "force_y_n": model.force_y_n[row], "force_z_n": model.force_z_n[row],
             "torque_x_nm": model.torque_x_nm[row], "torque_y_nm": model.torque_y_nm[row],
             "torque_z_nm": model.torque_z_nm[row],
@@ -141,7 +150,7 @@ class Diagnostics:
         return m.diagnostic_status(f"{self.node_name}: {cfg.name}", cfg.joint_name, m.WARN if problems else m.OK,
                                    "; ".join(problems) or "ok", values)
 
-    def _stepping(self, now: int, wheel_warns: bool, context: dict[str, Any]) -> DiagnosticStatus:
+    def _stepping(self, now: int, wheel_warns: bool, context: NodeContext) -> DiagnosticStatus:
         stats, stepper = self.stats, self.stepper
         schedule = stepper.schedule
         dropped = dict(stepper.dropped)
@@ -149,6 +158,7 @@ class Diagnostics:
             for reason, n in wheel.dropped.items():
                 dropped[reason] += n
         ages = [w.inputs[k].age_s(now) for w in stepper.wheels for k in w.kinds]
+        known_ages = [age for age in ages if age is not None]
         news = ((self._new("overruns", stats.overruns), "overrun(s)"),
                 (self._new("skipped", stats.skipped_steps), "skipped step(s)"),
                 (self._new("degraded", stats.degraded_steps), "degraded step(s) (substeps cut to the budget)"))
@@ -159,7 +169,7 @@ class Diagnostics:
         if wheel_warns:
             problems.append("wheel warnings")
         started = schedule.start_ns is not None
-        values: dict[str, Any] = {
+        values: dict[str, m.DiagnosticValue] = {
             "rate_hz": context["rate_hz"], "clock": context["clock"],
             "steps": stats.steps, "skipped_steps": stats.skipped_steps, "overruns": stats.overruns,
             "catch_up_steps": stats.catch_up_steps, "lockstep_steps": stats.lockstep_steps,
@@ -169,11 +179,11 @@ class Diagnostics:
             "time_model_s": stats.model_time_s, "time_publish_s": stats.publish_time_s,
             "time_inputs_s": stats.input_time_s, "inputs_handled": stats.inputs,
             "time_diagnostics_s": stats.diagnostics_time_s,
-            START_KEY: schedule.start_ns if started else "none",
+            START_KEY: "none" if schedule.start_ns is None else schedule.start_ns,
             "last_step_ns": schedule.time_ns(schedule.index) if started else "none",
             "published_steps": stats.published_steps, "clock_jumps_back": stats.clock_jumps_back,
             "model_errors": stats.model_errors,
-            "max_input_age_s": "never" if None in ages or not ages else max(ages),
+            "max_input_age_s": "never" if len(known_ages) < len(ages) or not ages else max(known_ages),
             **{f"dropped_{reason}": n for reason, n in dropped.items()},
             "dropped_total": sum(dropped.values()),
             "recording": context["recording"], "recorded_messages": context["recorded_messages"],

@@ -10,11 +10,17 @@ import signal
 import time
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import Union
+
+from rclpy.qos import QoSProfile
 
 from ..bag import BagWriter, RecordingError
 
 __all__ = ["Recorder", "default_bag_path", "install_signal_handlers"]
+
+#: What ``signal.getsignal`` gives: a handler, ``SIG_DFL`` / ``SIG_IGN``, or None (installed outside Python).
+_SignalHandler = Union[Callable[[int, Union[FrameType, None]], object], int, signal.Handlers, None]
 
 
 def default_bag_path() -> Path:
@@ -36,7 +42,7 @@ class Recorder:
         on_failure: called with the reason when a write fails and the recording stops.
     """
 
-    def __init__(self, topics: dict[str, tuple[str, Any]], node_name: str,
+    def __init__(self, topics: dict[str, tuple[str, QoSProfile]], node_name: str,
                  on_failure: Callable[[str], None]) -> None:
         self.topics, self.node_name, self.on_failure = topics, node_name, on_failure
         self.writer: BagWriter | None = None
@@ -93,7 +99,7 @@ class Recorder:
         except RecordingError as exc:
             self._failed(exc)
 
-    def write(self, topic: str, msg: Any, t_ns: int) -> None:
+    def write(self, topic: str, msg: object, t_ns: int) -> None:
         """Append a message object (serialized by the bag package)."""
         writer = self.writer
         if writer is None:
@@ -127,14 +133,14 @@ def install_signal_handlers(
     Returns:
         A function that restores the replaced handlers (where still installed).
     """
-    previous: dict[int, Any] = {}
+    previous: dict[int, _SignalHandler] = {}
     for signum in signals:
         handler = signal.getsignal(signum)
         if handler is not signal.SIG_IGN:
             previous[signal.Signals(signum)] = handler
     active = True
 
-    def on_signal(signum: int, frame: Any) -> None:
+    def on_signal(signum: int, frame: FrameType | None) -> None:
         if writer.defer_if_writing(lambda: on_signal(signum, frame)):
             return  # interrupted inside the writer: that call finishes first
         if active:
