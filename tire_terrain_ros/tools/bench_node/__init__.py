@@ -22,7 +22,6 @@ import os
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
 import rclpy
 import yaml
@@ -33,7 +32,7 @@ from ...ros.messages import diagnostic_values, stamp_ns
 from ...ros.spin import make_executor
 from ..demo.processes import DemoError, child_env, start_node, stop
 from .driver import WARMUP_S, Driver, bench_params, proc_sample
-from .figures import figures, format_figures
+from .figures import Figures, figures, format_figures
 
 NULL_NODE = "tire_terrain_ros.tools.bench_node.null_model"
 #: The stepping modes measured, by name: the node's ``lockstep`` parameter.
@@ -52,7 +51,7 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
     unknown = [mode for mode in modes if mode not in MODES]
     if unknown or not modes:
         raise ValueError(f"modes {list(modes)}: each must be one of {', '.join(MODES)}")
-    results: dict[str, Any] = {}
+    results: dict[str, Figures] = {}
     for mode in modes:
         result = _run(config_path, duration_s, null_model, MODES[mode])
         if result is None:
@@ -65,7 +64,7 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
     return 0
 
 
-def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool) -> dict[str, Any] | None:
+def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool) -> Figures | None:
     """One node, one mode: its figures, or None (said why) when the node did not start."""
     params, tire = bench_params(config_path, lockstep)
     domain = os.getpid() % 100 + 1

@@ -11,13 +11,14 @@ import os
 import struct
 import time
 from dataclasses import dataclass, field
-from typing import Any
 
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ...jsontypes import JSONMapping, JSONObject
+from ...model import TireParams
 from ...model.config import load_tire_params
 
 WHEELS = ("front_left", "front_right", "rear_left", "rear_right")
@@ -31,22 +32,22 @@ WARMUP_S = 3.0
 _NS = 1_000_000_000
 
 
-def bench_params(config_path: str, lockstep: bool = False) -> tuple[dict[str, Any], Any]:
+def bench_params(config_path: str, lockstep: bool = False) -> tuple[JSONObject, TireParams]:
     """Node parameters of the benchmark (the config's first tyre, 360 spokes, on 4 wheels, ``lockstep``
     as given) and that tyre."""
     tire = load_tire_params(config_path)
     # the variant holds its rigid stiffnesses at inf: leave those out of the file
     mapping = {k: v for k, v in tire.to_mapping().items() if not (isinstance(v, float) and math.isinf(v))}
     mapping["spokes"] = SPOKES
-    params: dict[str, Any] = {"rate_hz": RATE_HZ, "publish_divisor": 1, "wheels": list(WHEELS), "record": False,
+    params: JSONObject = {"rate_hz": RATE_HZ, "publish_divisor": 1, "wheels": list(WHEELS), "record": False,
                               "lockstep": lockstep, "input_timeout_s": 0.1, "tire": _nested(mapping)}
     for w in WHEELS:
         params[w] = {"joint_name": f"{w}_joint", "height_topic": f"{w}/hub_pose", "height_source": "pose"}
     return {"/**": {"ros__parameters": params}}, tire
 
 
-def _nested(flat: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
+def _nested(flat: JSONMapping) -> JSONObject:
+    out: JSONObject = {}
     for key, value in flat.items():
         *parents, leaf = key.split(".")
         node = out
@@ -93,7 +94,7 @@ class Received:
 class Driver:
     """Publishes the wheel state on a timer and collects the wrenches (raw, to keep up with 4 kHz)."""
 
-    def __init__(self, node: Node, tire: Any) -> None:
+    def __init__(self, node: Node, tire: TireParams) -> None:
         self.node, self.tire = node, tire
         self.radius_m = tire.radius_m
         self.deflections_m = tuple(f * DEFLECTION_RATIO * tire.radius_m for f in PROBE_LEVELS)

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 
-from ...model import load_deflection
+from ...model import TireParams, load_deflection
 from .driver import INPUT_RATE_HZ, RATE_HZ, SPOKES, WARMUP_S, WHEELS, Driver, Received
 from .null_model import null_load_n
 
@@ -24,6 +24,55 @@ DIAG_KEYS = ("steps", "skipped_steps", "overruns", "degraded_steps", "step_time_
              "time_diagnostics_s",
              "inputs_handled")
 COMPONENTS = ("model", "publish", "inputs", "diagnostics")
+
+
+class Setup(TypedDict):
+    """What was run: wheels, spokes, rates [Hz], duration [s], radius [m], model and stepping mode."""
+
+    wheels: int
+    spokes: int
+    rate_hz: float
+    input_rate_hz: float
+    duration_s: float
+    radius_m: float
+    model: str  # 'spoke' or 'null'
+    mode: str  # 'timer' or 'lockstep'
+
+
+class Block(TypedDict):
+    """One block of the window: its model rate, overrun share, latency p99, node CPU and RSS at the end."""
+
+    steps_per_s: float
+    overrun_share: float
+    latency_p99_ms: float
+    cpu_share: float
+    rss_mb: float
+
+
+class Figures(TypedDict):
+    """Every figure of one run (:func:`figures`); nested mappings hold percentiles, ranges or shares."""
+
+    setup: Setup
+    model_steps_per_s: float
+    overruns: int
+    overrun_share: float
+    skipped_steps: int
+    degraded_steps: int | None
+    catch_up_steps: int | None
+    lockstep_steps: int | None
+    publish_rate_hz: dict[str, float]  # min, max over the wheels
+    step_time_us: dict[str, float]  # window_mean_p50, window_mean_p99, max
+    stamp_intervals: dict[str, int]  # total, not_1ms
+    arrival_after_stamp_ms: dict[str, float]  # p50, p99, max
+    latency_ms: dict[str, float]  # p50, p90, p99, max, and the counts samples, unseen
+    cpu_share: dict[str, float]  # start, end, mean (of one core)
+    time_share: dict[str, float]  # per COMPONENTS and executor_and_rest
+    inputs_per_s: float
+    host_load_1min: dict[str, float]  # start, end
+    rss_mb: dict[str, float]  # start, end [MB], growth (a share)
+    blocks: list[Block]
+    rate_drift_hz: float
+    targets_met: dict[str, bool]
 
 
 def _latencies_ms(probe: list[tuple[int, int]], received: Received, level_loads_n: list[float],
@@ -71,7 +120,7 @@ def _delta(d: dict[str, np.ndarray], key: str) -> float:
     return float(d[key][-1] - d[key][0]) if len(d["t"]) > 1 else float("nan")
 
 
-def probe_loads(driver: Driver, tire: Any, null_model: bool) -> list[float]:
+def probe_loads(driver: Driver, tire: TireParams, null_model: bool) -> list[float]:
     """The load each probe level gives, by the model the node runs."""
     if null_model:
         return [null_load_n(x) for x in driver.deflections_m]
@@ -79,12 +128,12 @@ def probe_loads(driver: Driver, tire: Any, null_model: bool) -> list[float]:
 
 
 def _blocks(driver: Driver, d: dict[str, np.ndarray], samples: list[tuple[float, float, float, float]],
-            loads: list[float], window: tuple[int, int], count: int) -> list[dict[str, float]]:
+            loads: list[float], window: tuple[int, int], count: int) -> list[Block]:
     """Per block of the window: model steps/s, overrun share, latency p99, node CPU and RSS at the end."""
     begin_ns, end_ns = window
     edges = np.linspace(begin_ns, end_ns, count + 1).astype(np.int64)
     wall = np.array([s[0] for s in samples])
-    out = []
+    out: list[Block] = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         inside = (d["t"] >= lo) & (d["t"] <= hi)
         sub = {k: v[inside] for k, v in d.items()}
@@ -104,8 +153,8 @@ def _blocks(driver: Driver, d: dict[str, np.ndarray], samples: list[tuple[float,
 
 
 def figures(driver: Driver, diags: list[tuple[int, dict[str, str]]], samples: list[tuple[float, float, float, float]],
-            tire: Any, window: tuple[int, int], duration_s: float, null_model: bool,
-            lockstep: bool = False) -> dict[str, Any]:
+            tire: TireParams, window: tuple[int, int], duration_s: float, null_model: bool,
+            lockstep: bool = False) -> Figures:
     """Every figure of one run, as a JSON-able mapping with the targets and whether each is met."""
     begin_ns, end_ns = window
     d = _diag_series([(t, kv) for t, kv in diags if begin_ns <= t <= end_ns])
@@ -179,7 +228,7 @@ def figures(driver: Driver, diags: list[tuple[int, dict[str, str]]], samples: li
     }
 
 
-def format_figures(f: dict[str, Any]) -> str:
+def format_figures(f: Figures) -> str:
     """The figures as a table next to their targets."""
     s, met = f["setup"], f["targets_met"]
 
