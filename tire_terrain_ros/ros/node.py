@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable, TypedDict, TypeVar, Unpack
+from typing import TYPE_CHECKING, Callable, TypedDict, TypeVar
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -70,6 +70,9 @@ from .recorder import Recorder
 from .spin import run
 from .step_loop import StepLoop, Throttle, WheelPorts
 from .stepper import Stepper
+
+if TYPE_CHECKING:  # typing.Unpack is new in Python 3.11; the package runs on 3.10
+    from typing import Unpack
 
 NODE_NAME = "tire_terrain_node"
 #: Largest input message handled [bytes]; a larger one (a JointState of 64 wheels is ~5 kB) is dropped
