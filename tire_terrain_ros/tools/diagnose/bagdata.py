@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,7 +42,7 @@ class Topics:
     start_height_m: float = math.nan
 
     @classmethod
-    def from_config(cls, flat: Mapping[str, Any], wheel: str, radius_m: float) -> "Topics":
+    def from_config(cls, flat: Mapping[str, object], wheel: str, radius_m: float) -> "Topics":
         """The node's topic parameters of ``wheel`` from a flat parameter mapping."""
         return cls(joint_states=str(flat.get("joint_states_topic", "/joint_states")),
                    joint_name=str(flat.get(f"{wheel}.joint_name", f"{wheel}_joint")),
@@ -59,7 +59,7 @@ def _resolve(topic: str, available: Mapping[str, str]) -> str:
     return alt if alt in available else topic
 
 
-def _stamp_s(msg: Any, log_ns: int) -> float:
+def _stamp_s(msg: object, log_ns: int) -> float:
     header = getattr(msg, "header", None)
     if header is not None and (header.stamp.sec or header.stamp.nanosec):
         return header.stamp.sec + 1e-9 * header.stamp.nanosec

@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from typing import Any, Sequence
+from typing import Sequence
 
 from ..batch.options import add_batch_options
 
@@ -31,7 +31,7 @@ k_f_lat a base parameter, the side-wall wedge a candidate), or an MCAP bag with 
 input topics and a measured geometry_msgs/WrenchStamped topic."""
 
 
-def register(subparsers: Any) -> None:
+def register(subparsers: "argparse._SubParsersAction[argparse.ArgumentParser]") -> None:
     """Add ``diagnose`` and ``diagnose-suite`` to an argparse subparsers object."""
     p = subparsers.add_parser("diagnose", help="diagnose the sim-to-real gap against candidate effects",
                               description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)

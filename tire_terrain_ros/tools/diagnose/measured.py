@@ -13,10 +13,10 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..data import cmu
 from ..data.errors import DataError
@@ -58,7 +58,7 @@ def _check_load(load: Array, source: str, column: str = "load_N") -> None:
                         value=float(load[bad[0]]))
 
 
-def _finite(name: str, values: Any, source: str) -> Array:
+def _finite(name: str, values: ArrayLike, source: str) -> Array:
     arr = np.asarray(values, dtype=float)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:

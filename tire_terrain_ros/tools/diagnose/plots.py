@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Callable
 
 import matplotlib
 
@@ -118,8 +118,9 @@ def left(d: Diagnosis, path: Path) -> None:
     plt.close(fig)
 
 
-FIGURES: dict[str, Any] = {"residual_map.png": residual_map, "before_after.png": before_after,
-                           "ranking.png": ranking, "left.png": left}
+#: File name -> the function that draws that figure of a diagnosis into a path.
+FIGURES: dict[str, Callable[[Diagnosis, Path], None]] = {
+    "residual_map.png": residual_map, "before_after.png": before_after, "ranking.png": ranking, "left.png": left}
 
 
 def write_figures(d: Diagnosis, out: Path) -> list[str]:

@@ -3,8 +3,9 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Sequence
 
+from ...jsontypes import JSONObject
 from ...model.config import read_params_file, tire_params, wheel_names
 from .diagnose import Diagnosis, diagnose
 from .measured import Topics, load
@@ -14,7 +15,7 @@ from .report import write_report
 def run_diagnosis(data: str | Path, config: str | Path, report_dir: str | Path, *, measured_topic: str | None = None,
                   wheel: str | None = None, frame: str | None = None, group_column: str | None = None,
                   sinkage_zero: str = "global", candidates: Sequence[str] | None = None, seed: int = 0,
-                  progress: bool | None = False) -> tuple[Diagnosis, dict[str, Any], list[Path]]:
+                  progress: bool | None = False) -> tuple[Diagnosis, JSONObject, list[Path]]:
     """Diagnose DATA ('cmu', a steady CSV, or an MCAP bag) against the tyre of ``config``.
 
     Returns:

@@ -11,7 +11,7 @@ the factors "test day" and "run order" of the diagnosis.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Mapping, Union
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +19,8 @@ from numpy.typing import NDArray
 from ..ident.frames import slip_index
 
 Array = NDArray[np.float64]
+#: Rows to keep: a boolean mask or an index array.
+Rows = Union[NDArray[np.bool_], NDArray[np.intp]]
 
 #: Quantities: key -> (label, unit in reports, factor from SI to that unit).
 QUANTITIES: dict[str, tuple[str, str, float]] = {
@@ -42,7 +44,7 @@ class Series:
     spin_rad: Array
     spin_rate_rad_s: Array
 
-    def subset(self, sel: Any) -> "Series":
+    def subset(self, sel: Rows) -> "Series":
         return Series(*(getattr(self, f)[sel] for f in self.__dataclass_fields__))
 
 
@@ -102,7 +104,7 @@ class Measured:
     def has_passes(self) -> bool:
         return bool(np.any(self.pass_index > 1))
 
-    def subset(self, sel: Any) -> "Measured":
+    def subset(self, sel: Rows) -> "Measured":
         """Rows selected by a mask or index array (a time series keeps its kinematics at those rows)."""
         return replace(self, slip=self.slip[sel], spin_rate_rad_s=self.spin_rate_rad_s[sel],
                        speed_m_s=self.speed_m_s[sel], values={k: v[sel] for k, v in self.values.items()},

@@ -27,7 +27,7 @@ for people and may grow.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import SupportsFloat, TypedDict
 
 import numpy as np
 
@@ -37,13 +37,124 @@ from .scoring import Change, Score
 from .structure import Finding, Structure
 
 
-def num(value: Any) -> float | None:
+class ComponentSummary(TypedDict):
+    """One component's held-out RMS before and after, in ``unit`` (null where not finite)."""
+
+    unit: str
+    n: int
+    heldout_rms_before: float | None
+    heldout_rms_after: float | None
+    mean_load_n: float | None
+    interval: list[float | None]
+    reference: float | None
+    reference_name: str
+    pct_before: float | None
+    pct_after: float | None
+    ratio: float | None
+    ratio_interval: list[float | None]
+    worse: bool
+
+
+class ScoreSummary(TypedDict):
+    """One candidate or pair: its held-out improvement, tests, fitted values and per-component change."""
+
+    name: str
+    label: str
+    candidates: list[str]
+    n_extra: int
+    applicable: bool
+    reason: str
+    improvement: float | None
+    ci95: list[float | None]
+    p_value: float | None
+    p_holm: float | None
+    significant: bool
+    passes_rule: bool
+    why_not: str
+    trade: str
+    fitted: dict[str, float | None]
+    at_bound: list[str]
+    beyond_best: float | None
+    p_beyond: float | None
+    components: dict[str, ComponentSummary]
+
+
+class BinSummary(TypedDict):
+    """One bin of a factor: its residual mean and RMS and its share of the squared residual."""
+
+    label: str
+    n: int
+    mean: float | None
+    rms: float | None
+    share: float | None
+
+
+class FindingSummary(TypedDict):
+    """One structure test (component x factor) with its Holm-corrected p and its bins."""
+
+    component: str
+    factor: str
+    statistic: float | None
+    p_value: float | None
+    p_holm: float | None
+    significant: bool
+    where: str
+    bins: list[BinSummary]
+
+
+class StructureSummary(TypedDict):
+    """The structure tests of one residual, the significant ones first, and the factors not in the data."""
+
+    significant: list[FindingSummary]
+    tests: list[FindingSummary]
+    not_in_data: list[str]
+
+
+class NoiseSummary(TypedDict):
+    """Noise level of one quantity in its report unit, its degrees of freedom and where it came from."""
+
+    sd: float | None
+    unit: str
+    dof: int
+    source: str
+
+
+class Summary(TypedDict):
+    """``summary.json`` (module docstring)."""
+
+    verdict: str
+    named: list[str]
+    summary: str
+    components: dict[str, ComponentSummary]
+    frame: str
+    frame_reason: str
+    heldout_unit: str
+    heldout_units: list[str]
+    folds: list[list[str]]
+    sinkage_zero: str
+    data: str
+    kind: str
+    rows: int
+    heldout_shrink: float | None
+    noise: dict[str, NoiseSummary]
+    baseline_params: dict[str, float | None]
+    baseline_at_bound: list[str]
+    left: StructureSummary
+    baseline_structure: StructureSummary
+    ranking: list[ScoreSummary]
+    pairs: list[ScoreSummary]
+    notes: list[str]
+    elapsed_s: float
+    figures: list[str]
+
+
+def num(value: SupportsFloat) -> float | None:
     """JSON has no inf or nan: those become null."""
     v = float(value)
     return v if math.isfinite(v) else None
 
 
-def change_dict(c: Change, mean_load: float) -> dict[str, Any]:
+def change_dict(c: Change, mean_load: float) -> ComponentSummary:
     return {"unit": c.unit, "n": c.n, "heldout_rms_before": num(c.rms_before), "heldout_rms_after": num(c.rms_after),
             "mean_load_n": num(mean_load), "interval": [num(v) for v in c.interval_after],
             "reference": num(c.reference), "reference_name": c.reference_name, "pct_before": num(c.pct_before),
@@ -51,7 +162,7 @@ def change_dict(c: Change, mean_load: float) -> dict[str, Any]:
             "worse": c.worse}
 
 
-def score_dict(s: Score, mean_load: float) -> dict[str, Any]:
+def score_dict(s: Score, mean_load: float) -> ScoreSummary:
     own = {k: num(v) for k, v in s.values.items() if not (k.startswith("sinkage_zero") or k in (
         "k_w_par", "k_w_perp", "k_f_par", "k_f_perp", "mu"))}
     return {"name": s.name, "label": s.label, "candidates": list(s.candidates), "n_extra": s.n_extra,
@@ -63,14 +174,14 @@ def score_dict(s: Score, mean_load: float) -> dict[str, Any]:
             "components": {q: change_dict(c, mean_load) for q, c in s.changes.items()}}
 
 
-def finding_dict(f: Finding) -> dict[str, Any]:
+def finding_dict(f: Finding) -> FindingSummary:
     return {"component": f.component, "factor": f.factor, "statistic": num(f.statistic), "p_value": num(f.p_value),
             "p_holm": num(f.p_holm), "significant": f.significant, "where": f.where,
             "bins": [{"label": b.label, "n": b.n, "mean": num(b.mean), "rms": num(b.rms), "share": num(b.share)}
                      for b in f.bins]}
 
 
-def structure_dict(st: Structure) -> dict[str, Any]:
+def structure_dict(st: Structure) -> StructureSummary:
     return {"significant": [finding_dict(f) for f in st.significant],
             "tests": [finding_dict(f) for f in st.findings], "not_in_data": list(st.missing)}
 
@@ -80,7 +191,7 @@ def mean_load(d: Diagnosis) -> float:
     return float(np.nanmean(load)) if np.isfinite(load).any() else math.nan
 
 
-def summary_dict(d: Diagnosis, figures: list[str] | None = None) -> dict[str, Any]:
+def summary_dict(d: Diagnosis, figures: list[str] | None = None) -> Summary:
     """JSON-ready summary (module docstring)."""
     w = mean_load(d)
     final = d.final
