@@ -20,12 +20,36 @@ It is given the data and the config, never a label.
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TypedDict, Union
 
 from ...model.config import read_params_file, tire_params, wheel_names
 from ..diagnose.diagnose import VERDICTS, diagnose
 from ..diagnose.measured import Topics, load_mcap, load_steady_csv
-from ..diagnose.summary import summary_dict
+from ..diagnose.summary import ComponentSummary, summary_dict
+
+
+class BlindAnswer(TypedDict):
+    """What the suite reads of one diagnosis (module docstring)."""
+
+    verdict: str
+    verdict_text: str
+    named: list[str]
+    components: dict[str, ComponentSummary]
+    frame: str
+    heldout_unit: str
+    rows: int
+    elapsed_s: float
+    improvement: dict[str, float]
+
+
+class Crash(TypedDict):
+    """The answer of a diagnosis that raised: the exception's type and message."""
+
+    error: str
+
+
+#: A diagnosis's answer, or its crash (scored as wrong).
+Answer = Union[BlindAnswer, Crash]
 
 
 def verdict_kind(text: str) -> str:
@@ -38,7 +62,7 @@ def verdict_kind(text: str) -> str:
 
 
 def diagnose_blind(kind: str, data_path: str, config_path: str, seed: int = 0,
-                   measured_topic: str = "/wheel/measured_wrench") -> dict[str, Any]:
+                   measured_topic: str = "/wheel/measured_wrench") -> BlindAnswer:
     """Diagnose one dataset ('steady' CSV or 'series' MCAP bag) with its config; the answer in the suite's form."""
     t0 = time.perf_counter()
     flat = read_params_file(config_path)

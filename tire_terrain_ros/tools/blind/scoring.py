@@ -18,13 +18,64 @@ mechanisms on an *outside* or *mixed* case.
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Sequence, TypedDict
 
 import numpy as np
 
+from .adapter import Answer, ComponentSummary
 from .truth.catalogue import in_library, outside, right_candidates
 
 CATEGORIES = ("none", "library", "outside", "mixed")
+
+#: A rate: (share, count of cases that hold, count of cases); share nan when there is no case.
+Rate = tuple[float, int, int]
+
+
+class CaseScore(TypedDict):
+    """One answer scored against its truth (module docstring); shrink: 1 - after/before per component."""
+
+    category: str
+    right: bool
+    false_naming: bool
+    wrongly_named: list[str]
+    missed: list[str]
+    named_right: bool
+    crashed: bool
+    verdict: str | None
+    shrink: dict[str, float]
+
+
+class CaseRow(CaseScore):
+    """One case of the suite: its truth from the label, the answer's parts the report shows, and its score."""
+
+    case: str
+    kind: str
+    mechanisms: list[str]
+    named: list[str]
+    verdict_text: str
+    elapsed_s: float
+    components: dict[str, ComponentSummary]
+    impact: dict[str, float]
+    right_improvement: dict[str, float]
+    top: str
+
+
+class Rates(TypedDict):
+    """The suite's rates (module docstring), the crashed cases, the count per category, the median shrinks."""
+
+    attribution: Rate
+    false_naming_none: Rate
+    false_naming_outside: Rate
+    right_outside: Rate
+    right_mixed: Rate
+    named_right_mixed: Rate
+    right_ranked_first: Rate
+    crashed: list[str]
+    counts: dict[str, int]
+    median_shrink_library: dict[str, float]
+    median_shrink_outside: dict[str, float]
+    median_shrink_mixed: dict[str, float]
+    median_shrink_none: dict[str, float]
 
 
 def category(mechanisms: Sequence[str]) -> str:
@@ -35,7 +86,7 @@ def category(mechanisms: Sequence[str]) -> str:
     return "mixed" if lib and out else ("library" if lib else "outside")
 
 
-def score_case(mechanisms: Sequence[str], answer: dict[str, Any]) -> dict[str, Any]:
+def score_case(mechanisms: Sequence[str], answer: Answer) -> CaseScore:
     """Right or wrong, false naming, what was missed, and the held-out shrink per component."""
     cat = category(mechanisms)
     crashed = "error" in answer
@@ -66,15 +117,22 @@ def score_case(mechanisms: Sequence[str], answer: dict[str, Any]) -> dict[str, A
             "verdict": verdict, "shrink": shrink}
 
 
-def _rate(flags: list[bool]) -> tuple[float, int, int]:
+def _rate(flags: list[bool]) -> Rate:
     return (float(np.mean(flags)) if flags else math.nan, int(sum(flags)), len(flags))
 
 
-def rates(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def _median_shrink(rows: list[CaseRow]) -> dict[str, float]:
+    """Median held-out RMS shrink of ``rows`` per component (nan where no row has a finite one)."""
+    comps = sorted({k for r in rows for k in r["shrink"]})
+    return {k: float(np.nanmedian(vals)) if np.isfinite(vals).any() else math.nan
+            for k in comps for vals in [np.array([r["shrink"].get(k, math.nan) for r in rows], dtype=float)]}
+
+
+def rates(rows: list[CaseRow]) -> Rates:
     """Attribution on library causes, false naming on none and outside causes, verdicts, shrink per component."""
     by = {c: [r for r in rows if r["category"] == c] for c in CATEGORIES}
     out_rows = by["outside"] + by["mixed"]
-    summary = {
+    return {
         "attribution": _rate([r["right"] for r in by["library"]]),
         "false_naming_none": _rate([r["false_naming"] for r in by["none"]]),
         "false_naming_outside": _rate([r["false_naming"] for r in out_rows]),
@@ -85,16 +143,14 @@ def rates(rows: list[dict[str, Any]]) -> dict[str, Any]:
                                      for r in by["library"] if len(r["mechanisms"]) == 1 and not r["crashed"]]),
         "crashed": [r["case"] for r in rows if r["crashed"]],
         "counts": {c: len(v) for c, v in by.items()},
+        "median_shrink_library": _median_shrink(by["library"]),
+        "median_shrink_outside": _median_shrink(by["outside"]),
+        "median_shrink_mixed": _median_shrink(by["mixed"]),
+        "median_shrink_none": _median_shrink(by["none"]),
     }
-    for cat in ("library", "outside", "mixed", "none"):
-        comps = sorted({k for r in by[cat] for k in r["shrink"]})
-        summary[f"median_shrink_{cat}"] = {
-            k: float(np.nanmedian(vals)) if np.isfinite(vals).any() else math.nan
-            for k in comps for vals in [np.array([r["shrink"].get(k, math.nan) for r in by[cat]], dtype=float)]}
-    return summary
 
 
-def confusion(rows: list[dict[str, Any]]) -> str:
+def confusion(rows: list[CaseRow]) -> str:
     """Text table: each truth (rows) against what was named (columns), counts."""
     def key(names: Sequence[str]) -> str:
         return "+".join(sorted(names)) or "none"

@@ -17,12 +17,13 @@ import statistics
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, TextIO
+from typing import Callable, TextIO
 
+from ...jsontypes import JSONObject
 from ..batch import Engine, Unit, open_client, run_units
-from .adapter import diagnose_blind
+from .adapter import Answer, BlindAnswer, diagnose_blind
 from .plan import Planned, plan
-from .scoring import confusion, rates, score_case
+from .scoring import CaseRow, Rates, confusion, rates, score_case
 from .truth.catalogue import in_library, right_candidates
 from .truth.series import make_series_case
 from .truth.steady import TruthCase, make_steady_case
@@ -34,17 +35,33 @@ def generate(p: Planned, out_dir: str, noisy: bool = True) -> TruthCase:
     return make(p.name, p.seed, p.mechanisms, Path(out_dir) / "data", Path(out_dir) / "labels", noisy=noisy)
 
 
-Diagnosis = Callable[[str, str, str, int], dict[str, Any]]
+#: (kind, data path, config path, seed) -> the answer of :func:`.adapter.diagnose_blind`.
+Diagnosis = Callable[[str, str, str, int], BlindAnswer]
 
 
-def _blind(kind: str, data: str, config: str, seed: int, diagnosis: Diagnosis = diagnose_blind) -> dict[str, Any]:
+class SuiteSummary(Rates):
+    """``suite.json``: the options, the rates, the wall times, the batch's accounting and every case."""
+
+    seed: int
+    count: int
+    workers: int
+    series_share: float
+    noisy: bool
+    generate_s: float
+    diagnose_s: float
+    total_s: float
+    batch: JSONObject
+    cases: list[CaseRow]
+
+
+def _blind(kind: str, data: str, config: str, seed: int, diagnosis: Diagnosis = diagnose_blind) -> Answer:
     try:
         return diagnosis(kind, data, config, seed)
     except Exception as exc:  # noqa: BLE001 - a diagnosis that fails is scored as wrong; the suite goes on
         return {"error": f"{type(exc).__name__}: {exc}"}
 
 
-def _right_improvement(mechanisms: list[str], answer: dict[str, Any]) -> dict[str, float]:
+def _right_improvement(mechanisms: list[str], answer: Answer) -> dict[str, float]:
     """Per library mechanism, the best held-out improvement of a right candidate (where the diagnosis ranks)."""
     imp = answer.get("improvement", {})
     out = {}
@@ -54,7 +71,7 @@ def _right_improvement(mechanisms: list[str], answer: dict[str, Any]) -> dict[st
     return out
 
 
-def _median_right(rows: list[dict[str, Any]]) -> str:
+def _median_right(rows: list[CaseRow]) -> str:
     vals = [v for r in rows if r["category"] == "library" for v in r["right_improvement"].values()
             if math.isfinite(v)]
     return f"{100 * statistics.median(vals):.0f} %" if vals else "n/a"
@@ -71,7 +88,7 @@ def _shrinks(s: dict[str, float]) -> str:
 
 def run_suite(seed: int = 1, count: int = 30, out_dir: str | Path = "diagnose_suite", workers: int | None = 2,
               series_share: float = 0.15, stream: TextIO = sys.stdout, diagnosis: Diagnosis = diagnose_blind,
-              noisy: bool = True, scheduler: str | None = None, progress: bool | None = None) -> dict[str, Any]:
+              noisy: bool = True, scheduler: str | None = None, progress: bool | None = None) -> SuiteSummary:
     """Generate, diagnose blind, score; print the cases, the confusion table and the rates; returns the summary.
 
     ``diagnosis`` (kind, data path, config path, seed) -> answer in the form of
@@ -94,10 +111,10 @@ def run_suite(seed: int = 1, count: int = 30, out_dir: str | Path = "diagnose_su
         t_gen = time.perf_counter() - t0
         run = run_units([Unit(c.name, _blind, (c.kind, str(c.data), str(c.config), seed, diagnosis)) for c in cases],
                         engine, "diagnose", progress, client)
-        answers = [o.value if o.ok else {"error": o.error} for o in run.outcomes]
+        answers: list[Answer] = [o.value if o.ok else {"error": o.error} for o in run.outcomes]
         workers = run.workers
     t_diag = time.perf_counter() - t0 - t_gen
-    rows = []
+    rows: list[CaseRow] = []
     for c, ans in zip(cases, answers):
         label = json.loads(c.label.read_text())   # read only now, after every diagnosis has answered
         rows.append({"case": c.name, "kind": c.kind, "mechanisms": label["mechanisms"],
@@ -107,18 +124,18 @@ def run_suite(seed: int = 1, count: int = 30, out_dir: str | Path = "diagnose_su
                      "right_improvement": _right_improvement(label["mechanisms"], ans),
                      "top": max(ans.get("improvement", {}).items(), key=lambda kv: kv[1], default=("", 0.0))[0],
                      **score_case(label["mechanisms"], ans)})
-    summary = {"seed": seed, "count": count, "workers": workers, "series_share": series_share, "noisy": noisy,
-               **rates(rows),
-               "generate_s": t_gen, "diagnose_s": t_diag, "total_s": time.perf_counter() - t0,
-               "batch": run.as_dict(), "cases": rows}
+    summary: SuiteSummary = {"seed": seed, "count": count, "workers": workers, "series_share": series_share,
+                             "noisy": noisy, **rates(rows),
+                             "generate_s": t_gen, "diagnose_s": t_diag, "total_s": time.perf_counter() - t0,
+                             "batch": run.as_dict(), "cases": rows}
     (out / "suite.json").write_text(json.dumps(summary, indent=1, default=float))
     _print(summary, rows, out, stream)
     print(run.format(), file=stream)
     return summary
 
 
-def _print(s: dict[str, Any], rows: list[dict[str, Any]], out: Path, stream: TextIO) -> None:
-    def p(*a: Any) -> None:
+def _print(s: SuiteSummary, rows: list[CaseRow], out: Path, stream: TextIO) -> None:
+    def p(*a: object) -> None:
         print(*a, file=stream)
     n_series = sum(r["kind"] == "series" for r in rows)
     p(f"diagnose-suite seed {s['seed']}: {s['count']} datasets ({n_series} time series"
@@ -137,8 +154,9 @@ def _print(s: dict[str, Any], rows: list[dict[str, Any]], out: Path, stream: Tex
     p(f"right verdict, outside only ('not explained'): {_pct(s['right_outside'])}")
     p(f"right verdict, mixed ('partly explained', library cause named): {_pct(s['right_mixed'])}; "
       f"library cause named and nothing wrong: {_pct(s['named_right_mixed'])}")
-    for cat in ("library", "outside", "mixed", "none"):
-        p(f"median held-out RMS shrink per component, {cat} cases: {_shrinks(s[f'median_shrink_{cat}'])}")
+    for cat, shrink in (("library", s["median_shrink_library"]), ("outside", s["median_shrink_outside"]),
+                        ("mixed", s["median_shrink_mixed"]), ("none", s["median_shrink_none"])):
+        p(f"median held-out RMS shrink per component, {cat} cases: {_shrinks(shrink)}")
     p(f"a right candidate ranked first on single library causes: {_pct(s['right_ranked_first'])}; "
       f"median held-out improvement of the best right candidate: {_median_right(rows)}")
     if s["crashed"]:
