@@ -25,14 +25,14 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ....model import INF, SpokeWheels, TireParams
 from .catalogue import MECHANISMS, SERIES
-from .steady import IMPACT_RANGE, TruthCase, impact
+from .steady import IMPACT_RANGE, Plain, TruthCase, impact
 
 Array = NDArray[np.float64]
 
@@ -125,7 +125,18 @@ def delay_second_order(t: Array, values: Array, delay_s: float, tau_s: float) ->
 # ----------------------------------------------------------------------------- mechanisms
 
 
-def _physical(name: str, run: Run, shape: dict[str, Any], m: Array) -> dict[str, Array]:
+class SeriesShape(TypedDict, total=False):
+    """What is drawn of a time-series mechanism besides its magnitude (the keys depend on the mechanism)."""
+
+    phase: float        # runout: phase of the hub's height error on the spin angle [rad]
+    sign: float         # soft patch (+1 stiffer, -1 softer) or load crosstalk: +1 or -1
+    x0_m: float         # soft patch: centre along the track [m]
+    width_m: float      # soft patch: width of its Gaussian profile [m]
+    dir: list[float]    # sensor bias: unit direction (fx, fz, ty) of the zero error
+    delay_share: float  # sensor dynamics: share of the lag that is a pure delay (the rest: two first-order poles)
+
+
+def _physical(name: str, run: Run, shape: SeriesShape, m: Array) -> dict[str, Array]:
     """Forces (len(m), T) with a physical mechanism at magnitudes m."""
     p = [run.params] * m.size
     if name == "runout":
@@ -136,7 +147,7 @@ def _physical(name: str, run: Run, shape: dict[str, Any], m: Array) -> dict[str,
     raise ValueError(name)
 
 
-def _measure(name: str, run: Run, shape: dict[str, Any], m: Array, f: dict[str, Array], load: float
+def _measure(name: str, run: Run, shape: SeriesShape, m: Array, f: dict[str, Array], load: float
              ) -> dict[str, Array]:
     """Sensor readings (len(m), T) of forces f (1 or len(m), T) with a sensor mechanism at magnitudes m."""
     mm = m[:, None]
@@ -162,7 +173,7 @@ RANGES = {"runout": (1e-4, 0.08), "soft_patch": (1e-3, 0.9), "sensor_bias": (1e-
 assert set(PHYSICAL + SENSOR) == {m for m, v in MECHANISMS.items() if SERIES in v.kinds}
 
 
-def _shape(name: str, rng: np.random.Generator, run: Run) -> dict[str, Any]:
+def _shape(name: str, rng: np.random.Generator, run: Run) -> SeriesShape:
     if name == "runout":
         return {"phase": float(rng.uniform(0, 2 * np.pi))}
     if name == "soft_patch":
@@ -181,7 +192,7 @@ def _stack(f: dict[str, Array], idx: NDArray[np.intp], sig: dict[str, float]) ->
     return np.concatenate([f[c][:, idx] / sig[c] for c in ("fx", "fz", "ty")], axis=-1)
 
 
-def _calibrate(name: str, run: Run, shape: dict[str, Any], clean: dict[str, Array], basis: Array,
+def _calibrate(name: str, run: Run, shape: SeriesShape, clean: dict[str, Array], basis: Array,
                idx: NDArray[np.intp], sig: dict[str, float], load: float, target: float) -> tuple[float, float]:
     lo, hi = RANGES[name]
     grid = np.geomspace(lo, hi, CALIBRATION_GRID)
@@ -225,7 +236,7 @@ def make_series_case(name: str, seed: int, mechanisms: tuple[str, ...], data_dir
     ref = _stack(clean, idx, sig)
     basis = np.stack([_stack({c: v[k:k + 1] for c, v in base.items()}, idx, sig)[0] - ref[0] for k in (1, 2, 3)],
                      axis=1)
-    drawn: dict[str, dict[str, Any]] = {}
+    drawn: dict[str, dict[str, Plain]] = {}
     order = sorted(mechanisms, key=lambda m: (m not in PHYSICAL, m))
     truth = clean
     for mech in order:

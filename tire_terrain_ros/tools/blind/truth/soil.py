@@ -58,12 +58,14 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
+from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+#: A soil or wheel value: one number, or an array broadcasting with the operating points.
+SoilValue = Union[float, Array]
 
 #: Reference depth of the normal modulus [m] and reference speed of the rate laws [m/s].
 Z_REF_M = 0.01
@@ -78,31 +80,31 @@ THETA_POINTS = 81
 class Soil:
     """Wheel and soil; every field is a float or an array broadcasting with the operating points."""
 
-    radius_m: Any = 0.058
-    width_m: Any = 0.05
-    k_n: Any = 2.0e6            # normal modulus [Pa/m] (at Z_REF_M for n != 1)
-    k_t: Any = 2.0e6            # shear modulus of the elastic range [Pa/m]
-    mu: Any = 0.6               # tan(friction angle)
-    n: Any = 1.0
-    rebound: Any = 1.0
-    shear_build_m: Any = 0.0
-    rate_c: Any = 0.0
-    rate_p: Any = 0.5
-    weak_c: Any = 0.0
-    weak_v_m_s: Any = 0.01
-    visc_pa: Any = 0.0
-    visc_q: Any = 1.0
-    dig_m: Any = 0.0
-    dig_path_m: Any = 0.01
-    wedge_lin_n_m2: Any = 0.0
-    wedge_quad_n_m3: Any = 0.0
-    wedge_lift: Any = 0.0
-    peak_a0: Any = 0.0
-    peak_a1: Any = 0.0
-    rate_eps: Any = 0.0
-    cohesion_pa: Any = 0.0
+    radius_m: SoilValue = 0.058
+    width_m: SoilValue = 0.05
+    k_n: SoilValue = 2.0e6            # normal modulus [Pa/m] (at Z_REF_M for n != 1)
+    k_t: SoilValue = 2.0e6            # shear modulus of the elastic range [Pa/m]
+    mu: SoilValue = 0.6               # tan(friction angle)
+    n: SoilValue = 1.0
+    rebound: SoilValue = 1.0
+    shear_build_m: SoilValue = 0.0
+    rate_c: SoilValue = 0.0
+    rate_p: SoilValue = 0.5
+    weak_c: SoilValue = 0.0
+    weak_v_m_s: SoilValue = 0.01
+    visc_pa: SoilValue = 0.0
+    visc_q: SoilValue = 1.0
+    dig_m: SoilValue = 0.0
+    dig_path_m: SoilValue = 0.01
+    wedge_lin_n_m2: SoilValue = 0.0
+    wedge_quad_n_m3: SoilValue = 0.0
+    wedge_lift: SoilValue = 0.0
+    peak_a0: SoilValue = 0.0
+    peak_a1: SoilValue = 0.0
+    rate_eps: SoilValue = 0.0
+    cohesion_pa: SoilValue = 0.0
 
-    def replace(self, **changes: Any) -> "Soil":
+    def replace(self, **changes: SoilValue) -> "Soil":
         return dataclasses.replace(self, **changes)
 
     def fields(self) -> dict[str, Array]:

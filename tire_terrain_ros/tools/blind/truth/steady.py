@@ -19,16 +19,19 @@ import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Callable, TypedDict, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
 from . import campaign as cp
 from .catalogue import MECHANISMS, STEADY
-from .soil import Soil, solve_sinkage
+from .soil import Soil, SoilValue, solve_sinkage
 
 Array = NDArray[np.float64]
+#: A value as the label holds it: a number or a (nested) list of numbers. The truth keeps its own
+#: types: it shares nothing with the rest of the package but the base model and the bag writer.
+Plain = Union[float, list["Plain"]]
 
 #: Impact of a drawn mechanism [noise units, RMS over channels and trials, beyond what a base refit takes up].
 IMPACT_RANGE = (6.0, 18.0)
@@ -60,13 +63,29 @@ def base_soil(rng: np.random.Generator) -> Soil:
 
 # ----------------------------------------------------------------------------- mechanisms
 
-#: name -> (shape drawer, magnitude range, applier). The applier maps magnitudes m (S, 1) to soil
-#: overrides and an output transform (outputs, m) -> outputs.
-Shape = dict[str, Any]
-Applied = tuple[dict[str, Any], Callable[[dict[str, Array]], dict[str, Array]] | None]
+class Shape(TypedDict, total=False):
+    """What is drawn of a mechanism besides its magnitude; the keys its applier reads (by mechanism)."""
+
+    path_m: float       # excavation: slip path L over which the dig saturates [m]
+    lin: float          # soil wedge: share of the wedge force at h_ref_m from the term linear in sinkage
+    lift: float         # soil wedge: upward tilt of the wedge force (wall friction)
+    h_ref_m: float      # soil wedge: the campaign's median sinkage [m]
+    p: float            # rate strength: exponent p of mu (1 + c (|v_j| / v_ref)^p)
+    q: float            # viscous shear: exponent q of eta (|v_j| / v_ref)^q
+    dir: Array          # sensor bias (fz, fx, ty) or zero drift (fz, fx): unit direction of the error
+    jitter: Array       # sensor bias: relative change of the bias per test day
+    mu_share: float     # compaction drift: growth of mu as a share of the moduli's growth
+    wet: Array          # moisture days: wetness per test day in [0, 1]
+    sign: float         # load crosstalk: +1 or -1
+    v_m_s: float        # rate weakening: velocity scale v_w [m/s]
+    a0_share: float     # peak shift: a0 as a share of a1 (the magnitude)
 
 
-def _soil_only(fields: dict[str, Any]) -> Applied:
+#: Soil overrides and an output transform outputs -> outputs (None: the soil alone).
+Applied = tuple[dict[str, SoilValue], Callable[[dict[str, Array]], dict[str, Array]] | None]
+
+
+def _soil_only(fields: dict[str, SoilValue]) -> Applied:
     return fields, None
 
 
@@ -137,6 +156,8 @@ def _unit(rng: np.random.Generator, n: int) -> Array:
     return v / np.linalg.norm(v)
 
 
+#: name -> (shape drawer, magnitude range, applier). The applier maps magnitudes m (S, 1) to soil
+#: overrides and an output transform (outputs, m) -> outputs.
 STEADY_MECHANISMS: dict[str, tuple[Callable[[np.random.Generator, cp.Campaign, dict[str, float]], Shape],
                                    tuple[float, float], Callable[..., Applied]]] = {
     "soil_rebound": (lambda g, c, t: {}, (0.005, 0.9), _rebound),
@@ -169,7 +190,7 @@ def outputs(camp: cp.Campaign, soil: Soil, active: dict[str, tuple[Shape, Array]
 
     ``active`` maps mechanism name -> (shape, magnitude per set (sets,)).
     """
-    overrides: dict[str, Any] = {}
+    overrides: dict[str, SoilValue] = {}
     transforms = []
     for name, (shape, m) in active.items():
         fields, f = STEADY_MECHANISMS[name][2](np.asarray(m, dtype=float).reshape(-1, 1), shape, camp, soil)
@@ -237,7 +258,7 @@ def calibrate(name: str, shape: Shape, camp: cp.Campaign, soil: Soil, sig: dict[
     return m, got
 
 
-def _plain(v: Any) -> Any:
+def _plain(v: SoilValue) -> Plain:
     if isinstance(v, np.ndarray):
         return v.tolist()
     if isinstance(v, (np.floating, np.integer)):
@@ -255,7 +276,8 @@ def make_steady_case(name: str, seed: int, mechanisms: tuple[str, ...], data_dir
     if unknown:
         raise ValueError(f"not a steady truth mechanism: {unknown} (known: {sorted(STEADY_MECHANISMS)})")
     rng = np.random.default_rng(seed)
-    best: tuple[Any, ...] | None = None
+    best: tuple[float, int, cp.Campaign, Soil, cp.Noise, bool, dict[str, tuple[Shape, Array]],
+                dict[str, dict[str, Plain]]] | None = None
     for attempt in range(1, DESIGN_ATTEMPTS + 1):
         camp = cp.design(rng)
         soil = base_soil(rng)
@@ -266,7 +288,8 @@ def make_steady_case(name: str, seed: int, mechanisms: tuple[str, ...], data_dir
         basis = base_directions(camp, soil, sig)
         typical = {"h_ref_m": float(np.median(clean["z"]))}
         active: dict[str, tuple[Shape, Array]] = {}
-        drawn: dict[str, dict[str, Any]] = {}
+        drawn: dict[str, dict[str, Plain]] = {}
+        reached: dict[str, float] = {}   # impact reached / impact target, per mechanism
         for mech in mechanisms:
             shape = STEADY_MECHANISMS[mech][0](rng, camp, typical)
             target = float(rng.uniform(*IMPACT_RANGE))
@@ -274,7 +297,8 @@ def make_steady_case(name: str, seed: int, mechanisms: tuple[str, ...], data_dir
             active[mech] = (shape, np.array([m]))
             drawn[mech] = {"magnitude": m, "impact_target": target, "impact": got,
                            **{k: _plain(v) for k, v in shape.items()}}
-        worst = min((d["impact"] / d["impact_target"] for d in drawn.values()), default=1.0)
+            reached[mech] = got / target
+        worst = min(reached.values(), default=1.0)
         if best is None or worst > best[0]:
             best = (worst, attempt, camp, soil, nz, with_torque, active, drawn)
         if worst >= REACHED_SHARE:
