@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import AbstractSet
 
 import numpy as np
 
@@ -33,9 +34,10 @@ class _Turns:
     """Mechanisms of one pool in a shuffled order, round and round."""
 
     def __init__(self, pool: list[str], rng: np.random.Generator) -> None:
-        self.pool, self.rng, self.order, self.i = pool, rng, [], 0
+        self.pool, self.rng, self.i = pool, rng, 0
+        self.order: list[str] = []
 
-    def next(self, avoid: set[str] = frozenset()) -> str:
+    def next(self, avoid: AbstractSet[str] = frozenset()) -> str:
         for _ in range(2 * len(self.pool) + 2):
             if self.i >= len(self.order):
                 self.order, self.i = [str(m) for m in self.rng.permutation(self.pool)], 0

@@ -11,6 +11,7 @@ effect code.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 LIBRARY = "library"
 OUTSIDE = "outside"
@@ -103,12 +104,12 @@ def right_candidates(mechanism: str) -> tuple[str, ...]:
     return MECHANISMS[mechanism].right
 
 
-def in_library(mechanisms: tuple[str, ...] | list[str]) -> list[str]:
+def in_library(mechanisms: Sequence[str]) -> list[str]:
     """The mechanisms of a truth that a candidate stands for."""
     return [m for m in mechanisms if MECHANISMS[m].where == LIBRARY]
 
 
-def outside(mechanisms: tuple[str, ...] | list[str]) -> list[str]:
+def outside(mechanisms: Sequence[str]) -> list[str]:
     """The mechanisms of a truth that no candidate stands for."""
     return [m for m in mechanisms if MECHANISMS[m].where == OUTSIDE]
 
