@@ -36,6 +36,7 @@ from ..data.errors import DataError
 from ..ident.frames import FRAMES, choose_frame
 from ..ident.noise import Spread, condition_labels
 from ..ident.resample import permutation_pvalue
+from ..ident.solver import TaskResult
 from ..ident.units import HeldoutUnits, choose_units, kfold
 from .bagdata import SERIES_UNIT
 from .candidates import SINKAGE_ZERO, Candidate, library, zero_parameters
@@ -270,8 +271,8 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
                      notes=[n for n in notes if n])
 
 
-def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking: list[Score], fits: dict,
-           r_base: np.ndarray, seed: int, pool: int) -> list[Score]:
+def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking: list[Score],
+           fits: dict[str, dict[str, TaskResult]], r_base: np.ndarray, seed: int, pool: int) -> list[Score]:
     """Fit and score pairs of the ``pool`` best candidates that help at all (overall or in a component)."""
     if pool < 2:
         return []

@@ -52,7 +52,7 @@ class Runner:
         frame = self.model.frame
         return zero_parameters(self.data, self.zero_mode, frame, self.model.units, keep)
 
-    def task(self, key: tuple, params: list[Param], x0: Array, train: NDArray[np.bool_], signature: str,
+    def task(self, key: tuple[str, str, int], params: list[Param], x0: Array, train: NDArray[np.bool_], signature: str,
              fixed: dict[str, float] | None = None) -> Task:
         names = [p.name for p in params]
         block = np.array([i for i, n in enumerate(names) if n.startswith("sinkage_zero[")], dtype=np.int64)

@@ -18,7 +18,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections import defaultdict
 from dataclasses import dataclass, field
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Hashable, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,10 @@ from .params import Param, bounds_of, values_of
 
 Array = NDArray[np.float64]
 Mask = NDArray[np.bool_]
+#: Where an item's perturbations are among all of them: (first, count, perturbed columns, steps).
+Layout = tuple[int, int, list[int], Array]
+#: Per item with an inner state: (d state / dx, d equation / d state).
+Inner = tuple[Array, Array]
 
 #: Forward-difference step in solver coordinates.
 FD_STEP = 1e-4
@@ -53,7 +57,7 @@ class Task:
             so that one perturbed set gives all their derivatives.
     """
 
-    key: tuple
+    key: tuple[Hashable, ...]
     params: list[Param]
     x0: Array
     fixed: dict[str, float]
@@ -69,6 +73,10 @@ class Task:
         out = dict(self.fixed)
         out.update(values_of(self.params, x))
         return out
+
+
+#: An item to evaluate: the task, its coordinates and its inner state (None: none, or solve for it).
+Item = tuple[Task, Array, Array | None]
 
 
 @dataclass
@@ -138,7 +146,7 @@ def _groups(problem: BatchProblem, tasks: Sequence[Task]) -> list[list[int]]:
     return list(batches.values())
 
 
-def evaluate(problem: BatchProblem, items: Sequence[tuple[Task, Array, Array | None]],
+def evaluate(problem: BatchProblem, items: Sequence[Item],
              defaults: Mapping[str, float] | None = None, slopes: Sequence[Array | None] | None = None
              ) -> tuple[Array, list[Array | None]]:
     """Residual vectors and inner states of (task, x, warm state) items, one call per signature.
@@ -198,15 +206,16 @@ def _assemble(task: Task, n_res: int, cols: list[int], h: Array, d: Array, x: Ar
     return J
 
 
-def jacobians(problem: BatchProblem, items: Sequence[tuple[Task, Array, Array | None]], r0: Sequence[Array],
-              defaults: Mapping[str, float] | None = None, inner: list | None = None) -> list[Array]:
+def jacobians(problem: BatchProblem, items: Sequence[Item], r0: Sequence[Array],
+              defaults: Mapping[str, float] | None = None, inner: list[Inner] | None = None) -> list[Array]:
     """Forward-difference Jacobians of every item; implicit differentiation at the state where there is one.
 
     With an inner state, ``inner`` (if given) receives per item (d state / dx, d equation / d state), so that
     a caller can predict the state of a nearby point and start its solve there.
     """
     defaults = problem.defaults() if defaults is None else defaults
-    layout, pert_items = [], []
+    layout: list[Layout] = []
+    pert_items: list[Item] = []
     for task, x, state in items:
         points, cols, h = _perturbations(task, x, problem.fd_step)
         layout.append((len(pert_items), len(points), cols, h))
@@ -218,8 +227,9 @@ def jacobians(problem: BatchProblem, items: Sequence[tuple[Task, Array, Array | 
     return _implicit_jacobians(problem, items, layout, pert_items, defaults, inner)
 
 
-def _implicit_jacobians(problem: BatchProblem, items: Sequence[tuple[Task, Array, Array | None]], layout: list,
-                        pert_items: list, defaults: Mapping[str, float], inner: list | None) -> list[Array]:
+def _implicit_jacobians(problem: BatchProblem, items: Sequence[Item], layout: list[Layout],
+                        pert_items: list[Item], defaults: Mapping[str, float], inner: list[Inner] | None
+                        ) -> list[Array]:
     """d rho/dx - d rho/d state * (dE/dx) / (dE/d state), every partial at the solved state."""
     n = len(items)
     # evaluation sets: the items themselves, their state perturbed, and every parameter perturbation
@@ -311,7 +321,7 @@ def solve_batch(problem: BatchProblem, tasks: Sequence[Task], max_iter: int = 30
         if active.size == 0:
             break
         items = [(tasks[i], x[i], states[i]) for i in active]
-        inner: list | None = [] if problem.n_state else None
+        inner: list[Inner] | None = [] if problem.n_state else None
         Js = jacobians(problem, items, [r_all[i] for i in active], defaults, inner)
         trials, slopes = [], []
         for k, (i, J) in enumerate(zip(active, Js)):
