@@ -20,10 +20,12 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ...model import INF, TireParams
 from ...model.effects import Effects
 from ..ident.params import Param
+from ..ident.units import Labels
 from .forward import STIFFNESSES, Scales
 from .samples import Measured
 
@@ -173,7 +175,7 @@ def base_parameters(base: TireParams, lateral: bool = False) -> list[Param]:
     return out
 
 
-def _zero_bounds(data: Measured, rows: np.ndarray, frame: str) -> tuple[float, float]:
+def _zero_bounds(data: Measured, rows: NDArray[np.bool_], frame: str) -> tuple[float, float]:
     r = data.radius_m
     lo, hi = -MAX_ZERO_R * r, MAX_ZERO_R * r
     if frame == "sinkage":  # keep 0 < delta = sinkage - zero < R possible for every row
@@ -184,7 +186,7 @@ def _zero_bounds(data: Measured, rows: np.ndarray, frame: str) -> tuple[float, f
     return lo, hi
 
 
-def zero_parameters(data: Measured, mode: str, frame: str, units: np.ndarray, keep: Sequence[str] | None = None
+def zero_parameters(data: Measured, mode: str, frame: str, units: Labels, keep: Sequence[str] | None = None
                     ) -> list[Param]:
     """Sinkage-zero nuisances: none, one for all rows, or one per held-out unit (of the units in ``keep``)."""
     if data.kind == "series" or mode == "measured":

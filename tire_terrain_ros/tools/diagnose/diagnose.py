@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ...model import TireParams
 from ..data.errors import DataError
@@ -46,6 +47,8 @@ from .progress import Progress
 from .samples import QUANTITIES, Measured
 from .scoring import Score, apply_holm, beyond, decide, on_bound, score
 from .structure import Finding, Structure, structure
+
+Array = NDArray[np.float64]
 
 VERDICTS = ("explained", "partly explained", "not explained")
 #: Above this p of a held-out-unit effect in the baseline's residual, tests resample rows instead of units.
@@ -129,7 +132,7 @@ def _verdict(named: tuple[str, ...], left: Structure, ranking: Sequence[Score], 
                              + (f" ({trades})" if trades else ""))
 
 
-def _unit_effect(model: ForwardModel, residual: np.ndarray, seed: int, components: Sequence[str] | None = None
+def _unit_effect(model: ForwardModel, residual: Array, seed: int, components: Sequence[str] | None = None
                  ) -> float:
     """Smallest permutation p (uncorrected) of a held-out-unit effect in any component (of ``components``).
 
@@ -272,7 +275,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
 
 
 def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking: list[Score],
-           fits: dict[str, dict[str, TaskResult]], r_base: np.ndarray, seed: int, pool: int) -> list[Score]:
+           fits: dict[str, dict[str, TaskResult]], r_base: Array, seed: int, pool: int) -> list[Score]:
     """Fit and score pairs of the ``pool`` best candidates that help at all (overall or in a component)."""
     if pool < 2:
         return []

@@ -35,6 +35,7 @@ from ...model.effects import Effects, Observation
 from ..ident.frames import deflection_bounds, solve_deflection, unique_steady_forces
 from ..ident.noise import Spread, condition_labels, noise_level
 from ..ident.solver import BatchProblem
+from ..ident.units import Labels
 from .samples import Measured
 
 Array = NDArray[np.float64]
@@ -130,7 +131,7 @@ class ForwardModel(BatchProblem):
     #: The held-out sinkage of each unit has its own zero removed (one degree of freedom per unit).
     profiled_zero = False
 
-    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: np.ndarray) -> None:
+    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: Labels) -> None:
         self.data, self.base, self.noise = data, base, dict(noise)
         self.scales = Scales.of(data)
         self.units = np.asarray(units, dtype=str)
@@ -209,7 +210,7 @@ class ForwardModel(BatchProblem):
 class SteadyModel(ForwardModel):
     """Steady rolling at the measured slip and spin rate, in the load or the sinkage frame."""
 
-    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: np.ndarray,
+    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: Labels,
                  frame: str, n_points: int = STEADY_POINTS) -> None:
         if frame not in PREDICTED:
             raise ValueError(f"frame must be 'load' or 'sinkage' (got {frame!r})")
@@ -318,7 +319,7 @@ class SeriesModel(ForwardModel):
 
     group_by_signature = False
 
-    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: np.ndarray,
+    def __init__(self, data: Measured, base: TireParams, noise: Mapping[str, Spread], units: Labels,
                  spokes: int = REPLAY_SPOKES, substepping: Substepping = REPLAY_SUBSTEP) -> None:
         if data.series is None:
             raise ValueError("SeriesModel needs time-series data")
@@ -372,7 +373,7 @@ class SeriesModel(ForwardModel):
         return self.stack(pred), None
 
 
-def forward_model(data: Measured, base: TireParams, noise: Mapping[str, Spread], units: np.ndarray,
+def forward_model(data: Measured, base: TireParams, noise: Mapping[str, Spread], units: Labels,
                   frame: str) -> ForwardModel:
     """The steady (in ``frame``) or time-series forward model for the data."""
     if data.kind == "series":

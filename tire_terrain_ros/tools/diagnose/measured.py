@@ -71,10 +71,10 @@ def _finite(name: str, values: ArrayLike, source: str) -> Array:
 
 
 def steady_rows(slip_index_values: Array, load_n: Array, tractive_force_n: Array, sinkage_m: Array,
-                radius_m: float, *, name: str, source: str, labels: Mapping[str, np.ndarray] | None = None,
+                radius_m: float, *, name: str, source: str, labels: Mapping[str, ArrayLike] | None = None,
                 torque_nm: Array | None = None, rim_speed_m_s: Array | None = None,
                 carriage_speed_m_s: Array | None = None, within: Mapping[str, Array | None] | None = None,
-                run_order: Array | None = None, pass_index: Array | None = None, track: np.ndarray | None = None,
+                run_order: Array | None = None, pass_index: Array | None = None, track: ArrayLike | None = None,
                 notes: tuple[str, ...] = ()) -> Measured:
     """Steady measurements -> :class:`Measured` (slip index converted to the thesis' s).
 

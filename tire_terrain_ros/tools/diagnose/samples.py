@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..ident.frames import slip_index
+from ..ident.units import Labels
 
 Array = NDArray[np.float64]
 #: Rows to keep: a boolean mask or an index array.
@@ -80,10 +81,10 @@ class Measured:
     speed_m_s: Array
     values: Mapping[str, Array]
     within: Mapping[str, Array]
-    labels: Mapping[str, np.ndarray]
+    labels: Mapping[str, Labels]
     run_order: Array
     pass_index: NDArray[np.int64]
-    track: np.ndarray
+    track: Labels
     series: Series | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     slip_angle_rad: Array | None = None

@@ -26,6 +26,7 @@ from scipy import stats
 from ..ident.noise import SLIP_RESOLUTION, SPEED_RESOLUTION
 from ..ident.resample import holm, permutation_pvalue, two_sided_t_pvalue, unit_sums
 from .forward import SLIP_ANGLE_RESOLUTION_DEG, ForwardModel
+from ..ident.units import Labels
 from .samples import QUANTITIES, Measured
 
 Array = NDArray[np.float64]
@@ -124,7 +125,7 @@ def _levels_or_bins(values: Array, name: str, unit: str, scale: float = 1.0, max
     return Factor(name, bins, tuple(f"{edges[k] * scale:.3g}-{edges[k + 1] * scale:.3g}{unit}" for k in range(count)))
 
 
-def _categories(labels: np.ndarray, name: str) -> Factor | None:
+def _categories(labels: Labels, name: str) -> Factor | None:
     names = list(dict.fromkeys(str(v) for v in labels))
     if len(names) < 2:
         return None
@@ -158,7 +159,7 @@ def _transients(data: Measured) -> Factor:
     return Factor("transient", bins, ("airborne", "contact entry", "steady contact", "contact exit"))
 
 
-def factors(data: Measured, unit_name: str, units: np.ndarray) -> tuple[list[Factor], list[str]]:
+def factors(data: Measured, unit_name: str, units: Labels) -> tuple[list[Factor], list[str]]:
     """Every factor the data can be split by, and the required ones they lack (with why)."""
     out: list[Factor | None] = [
         _levels_or_bins(np.round(data.slip_index / SLIP_RESOLUTION) * SLIP_RESOLUTION, "slip", "",

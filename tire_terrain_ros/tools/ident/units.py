@@ -12,8 +12,12 @@ from dataclasses import dataclass
 from typing import Mapping, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
 
 from ..data.errors import DataError
+
+#: A text label per row (test day, trial, held-out unit).
+Labels = NDArray[np.str_]
 
 #: Unit name -> the columns that can hold it, in order of preference.
 UNIT_COLUMNS: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -36,7 +40,7 @@ class HeldoutUnits:
     """
 
     name: str
-    labels: np.ndarray
+    labels: Labels
     reason: str
 
     @property
@@ -45,7 +49,7 @@ class HeldoutUnits:
         return list(dict.fromkeys(str(v) for v in self.labels))
 
 
-def choose_units(columns: Mapping[str, np.ndarray], n_rows: int, group_column: str | None = None,
+def choose_units(columns: Mapping[str, ArrayLike], n_rows: int, group_column: str | None = None,
                  source: str | None = None) -> HeldoutUnits:
     """Held-out units of steady rows from their label columns.
 
