@@ -22,6 +22,7 @@ from ..data import cmu
 from ..data.errors import DataError
 from ..data.tables import read_steady_csv
 from ..ident.frames import thesis_slip
+from ..ident.units import Labels
 from .bagdata import Topics, load_mcap
 from .samples import QUANTITIES, Measured, Series
 
@@ -71,7 +72,7 @@ def _finite(name: str, values: ArrayLike, source: str) -> Array:
 
 
 def steady_rows(slip_index_values: Array, load_n: Array, tractive_force_n: Array, sinkage_m: Array,
-                radius_m: float, *, name: str, source: str, labels: Mapping[str, ArrayLike] | None = None,
+                radius_m: float, *, name: str, source: str, labels: Mapping[str, Labels] | None = None,
                 torque_nm: Array | None = None, rim_speed_m_s: Array | None = None,
                 carriage_speed_m_s: Array | None = None, within: Mapping[str, Array | None] | None = None,
                 run_order: Array | None = None, pass_index: Array | None = None, track: ArrayLike | None = None,
