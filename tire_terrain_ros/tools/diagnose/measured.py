@@ -13,15 +13,16 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from ..data import cmu
 from ..data.errors import DataError
 from ..data.tables import read_steady_csv
 from ..ident.frames import thesis_slip
+from ..ident.units import Labels
 from .bagdata import Topics, load_mcap
 from .samples import QUANTITIES, Measured, Series
 
@@ -58,7 +59,7 @@ def _check_load(load: Array, source: str, column: str = "load_N") -> None:
                         value=float(load[bad[0]]))
 
 
-def _finite(name: str, values: Any, source: str) -> Array:
+def _finite(name: str, values: ArrayLike, source: str) -> Array:
     arr = np.asarray(values, dtype=float)
     bad = np.flatnonzero(~np.isfinite(arr))
     if bad.size:
@@ -71,10 +72,10 @@ def _finite(name: str, values: Any, source: str) -> Array:
 
 
 def steady_rows(slip_index_values: Array, load_n: Array, tractive_force_n: Array, sinkage_m: Array,
-                radius_m: float, *, name: str, source: str, labels: Mapping[str, np.ndarray] | None = None,
+                radius_m: float, *, name: str, source: str, labels: Mapping[str, Labels] | None = None,
                 torque_nm: Array | None = None, rim_speed_m_s: Array | None = None,
                 carriage_speed_m_s: Array | None = None, within: Mapping[str, Array | None] | None = None,
-                run_order: Array | None = None, pass_index: Array | None = None, track: np.ndarray | None = None,
+                run_order: Array | None = None, pass_index: Array | None = None, track: ArrayLike | None = None,
                 notes: tuple[str, ...] = ()) -> Measured:
     """Steady measurements -> :class:`Measured` (slip index converted to the thesis' s).
 

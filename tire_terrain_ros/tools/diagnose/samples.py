@@ -11,14 +11,17 @@ the factors "test day" and "run order" of the diagnosis.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import Any, Mapping
+from typing import Mapping, Union
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..ident.frames import slip_index
+from ..ident.units import Labels
 
 Array = NDArray[np.float64]
+#: Rows to keep: a boolean mask or an index array.
+Rows = Union[NDArray[np.bool_], NDArray[np.intp]]
 
 #: Quantities: key -> (label, unit in reports, factor from SI to that unit).
 QUANTITIES: dict[str, tuple[str, str, float]] = {
@@ -42,7 +45,7 @@ class Series:
     spin_rad: Array
     spin_rate_rad_s: Array
 
-    def subset(self, sel: Any) -> "Series":
+    def subset(self, sel: Rows) -> "Series":
         return Series(*(getattr(self, f)[sel] for f in self.__dataclass_fields__))
 
 
@@ -78,10 +81,10 @@ class Measured:
     speed_m_s: Array
     values: Mapping[str, Array]
     within: Mapping[str, Array]
-    labels: Mapping[str, np.ndarray]
+    labels: Mapping[str, Labels]
     run_order: Array
     pass_index: NDArray[np.int64]
-    track: np.ndarray
+    track: Labels
     series: Series | None = None
     notes: tuple[str, ...] = field(default_factory=tuple)
     slip_angle_rad: Array | None = None
@@ -102,7 +105,7 @@ class Measured:
     def has_passes(self) -> bool:
         return bool(np.any(self.pass_index > 1))
 
-    def subset(self, sel: Any) -> "Measured":
+    def subset(self, sel: Rows) -> "Measured":
         """Rows selected by a mask or index array (a time series keeps its kinematics at those rows)."""
         return replace(self, slip=self.slip[sel], spin_rate_rad_s=self.spin_rate_rad_s[sel],
                        speed_m_s=self.speed_m_s[sel], values={k: v[sel] for k, v in self.values.items()},
