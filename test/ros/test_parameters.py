@@ -190,9 +190,15 @@ def test_values_of_every_type_apply_or_are_refused_naming_parameter_and_value(ro
     assert unnamed == [], "\n".join(unnamed)
     assert refused > 10 * len(names)
     assert _same_with_nan(get_values(ros, names), original)
-    recent = len(wrenches)
-    rate = wrench_rate(ros, wrenches, 1.0)
-    assert rate > 200.0, f"{rate:.0f} wrenches/s after the parameter fuzz (250 Hz)"
+    recent, began = len(wrenches), time.monotonic()
+    ros.spin_for(2.0)
+    elapsed = time.monotonic() - began
+    stamps = sorted({w.header.stamp.sec + 1e-9 * w.header.stamp.nanosec for w in wrenches[recent:]})
+    assert len(stamps) > 100, f"{len(stamps)} wrenches in {elapsed:.1f} s after the parameter fuzz (250 Hz)"
+    # counted on the node's stamps, so a test process that falls behind under load does not count as a slow node
+    span = stamps[-1] - stamps[0]
+    assert (len(stamps) - 1) / span > 200.0, f"{(len(stamps) - 1) / span:.0f} wrenches per second of stamps (250 Hz)"
+    assert span > 0.5 * elapsed, f"the stamps advanced {span:.2f} s in {elapsed:.2f} s: the node fell behind"
     assert all(math.isfinite(w.wrench.force.z) and math.isfinite(w.wrench.force.x) for w in wrenches[recent:])
     assert stop_time(node) < 1.0
 
