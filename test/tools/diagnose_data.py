@@ -53,7 +53,7 @@ CONFIG = """/**:
 
 
 def steady_table(path: Path, seed: int, effects: Effects | None = None, drift_n_per_trial: float = 0.0,
-                 day_offsets_n: float = 0.0, day_sinkage_zero_m: float = 0.0) -> Path:
+                 day_offsets_n: float = 0.0, day_sinkage_zero_m: float = 0.0, fx_offset_n: float = 0.0) -> Path:
     """Write a steady CSV in the CMU columns; returns its path.
 
     Args:
@@ -63,6 +63,7 @@ def steady_table(path: Path, seed: int, effects: Effects | None = None, drift_n_
         drift_n_per_trial: tractive-force sensor drift per trial of the run order [N] (no candidate has it).
         day_offsets_n: spread of a per-test-day tractive-force zero [N] (no candidate has it).
         day_sinkage_zero_m: spread of a per-test-day sinkage zero [m] (the sand levelled anew each day).
+        fx_offset_n: a constant zero error of the tractive-force sensor [N] (the offset candidate's cause).
     """
     rng = np.random.default_rng(seed)
     slips = np.repeat(SLIP_INDEX, REPEATS)
@@ -76,7 +77,7 @@ def steady_table(path: Path, seed: int, effects: Effects | None = None, drift_n_
     model = {**param_arrays(truth), **{f"effects.{k}": v for k, v in truth.effects.to_mapping().items()}}
     delta, forces, _ = solve_deflection(model, load, thesis_slip(slips), rim / RADIUS, 401)
     delta = delta.ravel()
-    fx = forces["fx"].ravel() + rng.normal(0.0, NOISE_FX_N, n) + drift_n_per_trial * order
+    fx = forces["fx"].ravel() + rng.normal(0.0, NOISE_FX_N, n) + drift_n_per_trial * order + fx_offset_n
     if day_offsets_n:
         zero = {d: rng.normal(0.0, day_offsets_n) for d in DAYS}
         fx = fx + np.array([zero[d] for d in days])

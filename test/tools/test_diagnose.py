@@ -30,7 +30,7 @@ from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
 from tire_terrain_ros.tools.diagnose.candidates import base_parameters, library
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
-from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score
+from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score, strength_on_bound
 from tire_terrain_ros.tools.diagnose.structure import factors, structure
 from tire_terrain_ros.tools.ident.frames import SOLVE_TOL, solve_deflection
 
@@ -420,3 +420,47 @@ def test_cmu_yawed_trials_load_with_their_slip_angle_and_the_side_force_sign(mon
     assert np.mean(side > 0) > 0.9
     with pytest.raises(DataError, match="slip angles of rolling trials"):
         load_cmu_yawed(base.radius_m, angles_deg=(90.0,))
+
+
+# ----------------------------------------------------------------------------- stand-ins
+
+
+def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_not(folder, base):
+    model = _layout(folder, base)
+    lib = {c.name: c for c in library(model.data, "load", model.components)}
+    offset, plastic, excavation = lib["offset"], lib["plastic"], lib["excavation"]
+    span = offset.params[0].upper
+    at = {p.name: (-span if p.name == "obs.offset_load" else 0.3 * span) for p in offset.params}
+    assert strength_on_bound(offset.params, at, dict(offset.null)) == ["obs.offset_load"]
+    assert strength_on_bound(offset.params, {k: 0.3 * v for k, v in at.items()}, dict(offset.null)) == []
+    ratio = plastic.params[0]
+    assert strength_on_bound(plastic.params, {ratio.name: ratio.upper}, dict(plastic.null)) == [ratio.name]
+    assert strength_on_bound(plastic.params, {ratio.name: 0.0}, dict(plastic.null)) == []  # off: not a bound hit
+    depth, scale = excavation.params
+    # a saturation length on its bound is a shape the data do not pin down, not an effect pushed too far
+    assert strength_on_bound(excavation.params, {depth.name: 0.5 * depth.upper, scale.name: scale.upper},
+                             dict(excavation.null)) == []
+    rng = np.random.default_rng(5)
+    r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
+    s = score(Score("offset", "test", ("offset",), heldout=rng.normal(0.0, 1.0, model.n_res)), model, r_base, 0)
+    s.p_holm = s.p_value
+    assert decide(s)
+    s.stand_in = ["obs.offset_load"]
+    assert not decide(s) and "a stand-in: obs.offset_load on its bound" in s.why_not()
+
+
+@pytest.mark.parametrize("offset_n, named", [(3.0, True), (15.0, False)])
+def test_a_sensor_offset_beyond_half_the_load_is_not_named_an_offset(folder, base, offset_n, named):
+    # 3 N is a zero error; 15 N (0.7 of the mean load) is no sensor zero, and the offset that reaches its
+    # bound (half the load) only stands in for it
+    data = load_steady_csv(steady_table(folder / f"fx_offset_{offset_n:g}.csv", 11, fx_offset_n=offset_n),
+                           base.radius_m)
+    d = diagnose(data, base, progress=False, candidates=["offset"])
+    s = d.ranking[0]
+    assert s.improvement > 0.5 and s.significant
+    if named:
+        assert d.named == ("offset",) and not s.stand_in
+        assert abs(s.values["obs.offset_tractive_force"] - offset_n) < 0.5
+    else:
+        assert d.named == () and "obs.offset_tractive_force" in s.stand_in and d.verdict == "not explained"
+

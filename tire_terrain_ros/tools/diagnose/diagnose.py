@@ -45,7 +45,7 @@ from .fitting import Runner
 from .forward import ForwardModel, forward_model, noise_levels
 from .progress import Progress
 from .samples import QUANTITIES, Measured
-from .scoring import Score, apply_holm, beyond, decide, on_bound, score
+from .scoring import Score, apply_holm, beyond, decide, on_bound, score, strength_on_bound
 from .structure import Finding, Structure, structure
 
 Array = NDArray[np.float64]
@@ -228,6 +228,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
             s.heldout, s.insample = held[c.name], fits[c.name]["all"].residuals
             s.values = dict(fits[c.name]["all"].values)
             s.at_bound = on_bound(c.params, s.values, dict(c.null))
+            s.stand_in = strength_on_bound(c.params, s.values, dict(c.null))
             score(s, model, r_base, seed)
         scores.append(s)
     ranking = sorted(scores, key=lambda s: (not s.applicable, -(s.improvement if s.applicable else -1e9)))
@@ -294,8 +295,9 @@ def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking
         s = Score(name, " + ".join(c.label for c in cands), tuple(c.name for c in cands),
                   sum(len(c.params) for c in cands), heldout=held[name], insample=pair_fits[name]["all"].residuals,
                   values=dict(pair_fits[name]["all"].values))
-        s.at_bound = on_bound([p for c in cands for p in c.params], s.values,
-                              {k: v for c in cands for k, v in c.null.items()})
+        nulls = {k: v for c in cands for k, v in c.null.items()}
+        s.at_bound = on_bound([p for c in cands for p in c.params], s.values, nulls)
+        s.stand_in = strength_on_bound([p for c in cands for p in c.params], s.values, nulls)
         score(s, model, r_base, seed)
         better = min((singles[c.name] for c in cands), key=lambda m: m.heldout_sse)
         s.beyond_best, s.p_beyond = beyond(model, r_base, better.heldout, s.heldout, seed + 1)

@@ -16,7 +16,13 @@ intervals from a bootstrap over held-out units. A candidate is **named** only if
    p <= :data:`ALPHA`, uncorrected),
 3. it worsens no component beyond its interval: for no component does the 95 %
    interval of (held-out RMS after / before) lie above 1 (by more than
-   :data:`WORSE_MARGIN`, so that a consistent but immaterial change does not count).
+   :data:`WORSE_MARGIN`, so that a consistent but immaterial change does not count),
+4. it is no stand-in: none of its strengths (the parameters that switch it off)
+   ends on its far bound in the fit to all data. Those bounds are the edge of what
+   the effect can plausibly be (a load offset of half the load, a permanent set of
+   90 % of the penetration, ...); a fit that pushes a strength there wants more of
+   the effect than it can give, so it absorbs a cause it does not model (a level
+   per test day, a drifting zero, a coupled channel).
 
 Otherwise the report says what it trades ("sinkage -40 %, tractive force
 +190 %: not named").
@@ -103,6 +109,7 @@ class Score:
             correction; p_sign the sign-flip randomisation p of the per-unit differences (consistency).
         changes: per component, held-out RMS before (baseline) and after.
         at_bound: its parameters that end on a bound in the fit to all data (weaker evidence).
+        stand_in: its strengths that end on their far bound in the fit to all data (rule 4: not named).
         beyond_best: for a pair, the share of the baseline's squared error it removes beyond its better
             member; p_beyond the sign-flip p of that gain.
         nameable: it meets the naming rule.
@@ -125,6 +132,7 @@ class Score:
     p_sign: float = math.nan
     changes: dict[str, Change] = field(default_factory=dict)
     at_bound: list[str] = field(default_factory=list)
+    stand_in: list[str] = field(default_factory=list)
     beyond_best: float = math.nan
     p_beyond: float = math.nan
     nameable: bool = False
@@ -157,6 +165,10 @@ class Score:
             reasons.append(f"worsens {', '.join(self.worsened)}")
         if not self.material:
             reasons.append(f"removes {100 * self.improvement:.0f} % < {100 * MIN_IMPROVEMENT:.0f} % of the error")
+        if self.stand_in:
+            reasons.append(f"a stand-in: {', '.join(self.stand_in)} on "
+                           f"{'its bound' if len(self.stand_in) == 1 else 'their bounds'} (the data want more of the "
+                           "effect than it can give)")
         if not self.significant:
             reasons.append(f"not beyond noise (Holm p = {self.p_holm:.2g}, units agreeing: sign-flip p = "
                            f"{self.p_sign:.2g})")
@@ -250,11 +262,24 @@ def apply_holm(scores: Sequence[Score]) -> None:
 def decide(s: Score, n_pairs: int = 1) -> bool:
     """The naming rule (module docstring); a pair must also beat its better member materially and beyond
     noise (t and sign-flip p <= ALPHA / number of pairs)."""
-    ok = s.applicable and s.material and s.significant and not s.worsened
+    ok = s.applicable and s.material and s.significant and not s.worsened and not s.stand_in
     if ok and len(s.candidates) > 1:
         ok = bool(s.beyond_best >= MIN_IMPROVEMENT and s.p_beyond <= ALPHA / max(n_pairs, 1))
     s.nameable = bool(ok)
     return s.nameable
+
+
+def strength_on_bound(params: Sequence[Param], values: dict[str, float], nulls: dict[str, float]) -> list[str]:
+    """Strengths (parameters with an off value in ``nulls``) that end on a bound other than their off value."""
+    out = []
+    for p in params:
+        v = values.get(p.name)
+        if v is None or p.name not in nulls:
+            continue
+        side = p.on_bound(v)
+        if side is not None and nulls[p.name] != (p.lower if side == "lower" else p.upper):
+            out.append(p.name)
+    return out
 
 
 def on_bound(params: Sequence[Param], values: dict[str, float], nulls: dict[str, float] | None = None) -> list[str]:
