@@ -25,7 +25,7 @@ from tire_terrain_ros.model.steady import param_arrays
 from tire_terrain_ros.tools.data import cmu
 from tire_terrain_ros.tools.data.errors import DataError
 from tire_terrain_ros.tools.diagnose import cli, diagnose, load_mcap, load_steady_csv
-from tire_terrain_ros.tools.diagnose.diagnose import VERDICTS
+from tire_terrain_ros.tools.diagnose.diagnose import VERDICTS, _rivals, _verdict, ambiguity_text, pair_pool
 from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
 from tire_terrain_ros.tools.diagnose.candidates import base_parameters, library
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
@@ -71,9 +71,20 @@ def test_clean_data_are_explained_by_the_base_model(folder, base):
     assert d.baseline.changes["sinkage"].rms_before < 0.75
 
 
+def _bulldozing_or_not_separated(named, ambiguous, summary):
+    """Bulldozing (c_b delta^2) is named, or, where a constant offset comes within noise of it on these days,
+    reported with the offset as not separated, and how to separate them; never anything else."""
+    if named:
+        assert tuple(named) == ("bulldozing",) and not ambiguous
+    else:
+        assert [tuple(c) for c in ambiguous] == [("bulldozing",), ("offset",)]
+        assert "bulldozing or offset, the data do not separate them; add trials at other loads" in summary
+
+
 def test_an_in_library_cause_is_named_and_leaves_nothing(folder, base):
     d = _diagnose(folder, base, "bulldozing", effects=BULLDOZING)
-    assert d.verdict == "explained" and d.named == ("bulldozing",)
+    assert d.verdict == "explained" and d.explanation.candidates == ("bulldozing",)
+    _bulldozing_or_not_separated(d.named, d.ambiguous, d.summary)
     trac = d.explanation.changes["tractive_force"]
     assert trac.rms_after < 0.5 * trac.rms_before and trac.better
     assert not any(c.worse for c in d.explanation.changes.values())
@@ -82,7 +93,8 @@ def test_an_in_library_cause_is_named_and_leaves_nothing(folder, base):
 
 def test_a_cause_partly_in_the_library_is_named_and_the_rest_located(folder, base):
     d = _diagnose(folder, base, "bulldozing_drift", effects=BULLDOZING, drift_n_per_trial=0.03)
-    assert d.verdict == "partly explained" and d.named == ("bulldozing",)
+    assert d.verdict == "partly explained" and d.explanation.candidates == ("bulldozing",)
+    _bulldozing_or_not_separated(d.named, d.ambiguous, d.summary)
     left = d.after.significant
     assert left and all(f.component == "tractive_force" for f in left)
     # the sensor drift lies along run order, and so across test days
@@ -361,7 +373,8 @@ def test_cli_reads_only_its_inputs(folder, tmp_path, monkeypatch, capsys):
     monkeypatch.undo()
     assert any(str(data) in o for o in opened)
     summary = json.loads(capsys.readouterr().out)
-    assert summary["named"] == ["bulldozing"] and summary["verdict"] == "explained"
+    assert summary["verdict"] == "explained"
+    _bulldozing_or_not_separated(summary["named"], summary["ambiguous"], summary["summary"])
     assert math.isfinite(summary["components"]["tractive_force"]["heldout_rms_after"])
 
 
@@ -422,7 +435,7 @@ def test_cmu_yawed_trials_load_with_their_slip_angle_and_the_side_force_sign(mon
         load_cmu_yawed(base.radius_m, angles_deg=(90.0,))
 
 
-# ----------------------------------------------------------------------------- stand-ins
+# ----------------------------------------------------------------------------- stand-ins and ambiguities
 
 
 def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_not(folder, base):
@@ -464,3 +477,45 @@ def test_a_sensor_offset_beyond_half_the_load_is_not_named_an_offset(folder, bas
     else:
         assert d.named == () and "obs.offset_tractive_force" in s.stand_in and d.verdict == "not explained"
 
+
+def _rival_scores(model, r_base, residuals):
+    out = []
+    for names, r in residuals:
+        s = score(Score("+".join(names), "test", names, heldout=r), model, r_base, seed=0)
+        s.p_holm = s.p_value
+        decide(s)
+        out.append(s)
+    return out
+
+
+def test_explanations_of_two_causes_the_data_do_not_separate_are_an_ambiguity(folder, base):
+    model = _layout(folder, base)
+    model.use_units(rows=True)
+    rng = np.random.default_rng(6)
+    r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
+    r_best = rng.normal(0.0, 1.0, model.n_res)
+    twin = r_best * (1.0 + 0.01 * rng.normal(size=model.n_res))  # the same held-out errors, to noise
+    worse = r_best + 1.5 * np.sign(r_best)  # passes the rule, but clearly worse than the best on every row
+    best, rate, wedge = _rival_scores(model, r_base, [(("damping",), r_best), (("rate_friction",), twin),
+                                                       (("offset",), worse)])
+    assert all(s.nameable for s in (best, rate, wedge))
+    rivals = _rivals(model, best, [best, rate, wedge], r_base, seed=0)
+    assert rivals == [rate]  # the offset is worse beyond noise: the data separate it
+    text = ambiguity_text([best.candidates, rate.candidates])
+    assert text.startswith("rate dependence: damping or rate_friction, the data do not separate them; add trials "
+                           "at other speeds")
+    # two forms of one cause are no ambiguity: the better form is named
+    wedge_forms = _rival_scores(model, r_base, [(("soil_wedge",), r_best), (("bulldozing",), twin)])
+    assert _rivals(model, wedge_forms[0], wedge_forms, r_base, seed=0) == []
+    kind, summary = _verdict((), structure(model, r_best, "test_date", 3), [best, rate], best,
+                             (best.candidates, rate.candidates))
+    assert kind in ("explained", "partly explained") and "damping or rate_friction" in summary
+
+
+def test_pairs_combine_causes_not_two_forms_of_one():
+    def cand(name, improvement):
+        return Score(name, "test", (name,), improvement=improvement)
+    ranking = [cand("soil_wedge", 0.9), cand("bulldozing", 0.88), cand("offset", 0.3), cand("excavation", 0.1),
+               cand("slip_sinkage", 0.09), cand("plastic", -0.2)]
+    assert [s.name for s in pair_pool(ranking, 3)] == ["soil_wedge", "offset", "excavation"]
+    assert [s.name for s in pair_pool(ranking, 5)] == ["soil_wedge", "offset", "excavation"]  # plastic helps nowhere

@@ -16,10 +16,10 @@ from tire_terrain_ros.tools.blind.truth.steady import make_steady_case
 from tire_terrain_ros.tools.diagnose import cli
 
 
-def _answer(named, verdict="explained"):
+def _answer(named, verdict="explained", ambiguous=()):
     comps = {"force x (net pull)": {"heldout_rms_before": 2.0, "heldout_rms_after": 1.0, "unit": "N",
                                     "mean_load_n": 20.0, "interval": None}}
-    return {"named": list(named), "verdict": verdict, "components": comps}
+    return {"named": list(named), "verdict": verdict, "components": comps, "ambiguous": [list(a) for a in ambiguous]}
 
 
 # ----------------------------------------------------------------------------- scoring rules
@@ -61,6 +61,28 @@ def test_none_is_right_only_when_nothing_is_named():
     assert scoring.score_case((), _answer([], "not explained"))["right"]
     s = scoring.score_case((), _answer(["sinkage_exponent"]))
     assert not s["right"] and s["false_naming"]
+
+
+def test_an_ambiguity_is_not_strictly_right_and_its_members_count_as_named():
+    rate = [("damping",), ("rate_friction",)]
+    s = scoring.score_case(("rate_strength",), _answer([], "partly explained", rate))
+    assert not s["right"] and s["right_or_ambiguous"] and not s["false_naming"]
+    # the right candidate among three explanations, or beside a wrong name, is not the second figure either
+    three = scoring.score_case(("rate_strength",), _answer([], "partly explained", rate + [("offset",)]))
+    assert not three["right_or_ambiguous"]
+    assert not scoring.score_case(("rate_strength",), _answer([], "explained", [("damping",), ("offset",)]))[
+        "right_or_ambiguous"]
+    assert scoring.score_case(("rate_strength",), _answer(["rate_friction"]))["right_or_ambiguous"]
+    # on an outside or none case, an ambiguity puts its candidates forward: false naming, and wrong
+    out = scoring.score_case(("load_crosstalk",), _answer([], "partly explained", rate))
+    assert out["false_naming"] and not out["right"] and out["wrongly_named"] == ["damping", "rate_friction"]
+    assert scoring.score_case((), _answer([], "explained", rate))["false_naming"]
+    rows = [{"case": "a", "mechanisms": ["rate_strength"], "named": [], "ambiguous": [list(c) for c in rate],
+             **s}, {"case": "b", "mechanisms": ["rate_strength"], "named": ["damping"], "ambiguous": [],
+                    **scoring.score_case(("rate_strength",), _answer(["damping"]))}]
+    r = scoring.rates(rows)
+    assert r["attribution"][1:] == (0, 2) and r["attribution_or_ambiguous"][1:] == (1, 2)
+    assert "damping|rate_friction" in scoring.confusion(rows)
 
 
 def test_rates_and_shrink_per_component_from_rows():

@@ -9,6 +9,7 @@ returns
 
     {"verdict": "explained" | "partly explained" | "not explained",
      "verdict_text": the diagnosis's own words, "named": [candidate names],
+     "ambiguous": [[candidate names], ...] explanations the data do not separate (then "named" is empty),
      "components": {component: {"heldout_rms_before", "heldout_rms_after", "unit",
                                 "mean_load_n", "interval", ...}},
      "frame": "load" | "sinkage", "heldout_unit": str,
@@ -34,6 +35,7 @@ class BlindAnswer(TypedDict):
     verdict: str
     verdict_text: str
     named: list[str]
+    ambiguous: list[list[str]]
     components: dict[str, ComponentSummary]
     frame: str
     heldout_unit: str
@@ -78,6 +80,7 @@ def diagnose_blind(kind: str, data_path: str, config_path: str, seed: int = 0,
     improvement = {s["name"]: s["improvement"] for s in summary["ranking"]
                    if s["applicable"] and s["improvement"] is not None}
     return {"verdict": verdict_kind(summary["verdict"]), "verdict_text": summary["summary"],
-            "named": list(summary["named"]), "components": summary["components"], "frame": summary["frame"],
+            "named": list(summary["named"]), "ambiguous": [list(c) for c in summary["ambiguous"]],
+            "components": summary["components"], "frame": summary["frame"],
             "heldout_unit": summary["heldout_unit"], "rows": int(summary["rows"]),
             "elapsed_s": time.perf_counter() - t0, "improvement": improvement}

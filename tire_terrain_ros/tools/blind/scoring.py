@@ -14,6 +14,15 @@ Rules (the right candidates of each mechanism come from :data:`.truth.catalogue.
 A diagnosis that crashed is wrong, in every rate. False naming: anything named
 on a *none* case; a candidate named that stands for none of the truth's
 mechanisms on an *outside* or *mixed* case.
+
+An *ambiguity* (explanations the data do not separate, reported as "damping or
+rate_friction" with nothing named) is never right by the rules above: the strict
+attribution is unchanged. Every candidate in it counts as put forward, so it is
+false naming where it holds a candidate that stands for none of the truth's
+mechanisms, and an outside or none case with one is wrong. Beside the strict
+attribution, a second figure counts a library case as *right or ambiguous*
+when it is right, or when every mechanism's right candidate is in an ambiguity of
+at most 2 explanations and nothing else is named.
 """
 from __future__ import annotations
 
@@ -40,6 +49,7 @@ class CaseScore(TypedDict):
     wrongly_named: list[str]
     missed: list[str]
     named_right: bool
+    right_or_ambiguous: bool
     crashed: bool
     verdict: str | None
     shrink: dict[str, float]
@@ -52,6 +62,7 @@ class CaseRow(CaseScore):
     kind: str
     mechanisms: list[str]
     named: list[str]
+    ambiguous: list[list[str]]
     verdict_text: str
     elapsed_s: float
     components: dict[str, ComponentSummary]
@@ -64,6 +75,7 @@ class Rates(TypedDict):
     """The suite's rates (module docstring), the crashed cases, the count per category, the median shrinks."""
 
     attribution: Rate
+    attribution_or_ambiguous: Rate
     false_naming_none: Rate
     false_naming_outside: Rate
     right_outside: Rate
@@ -91,29 +103,34 @@ def score_case(mechanisms: Sequence[str], answer: Answer) -> CaseScore:
     cat = category(mechanisms)
     crashed = "error" in answer
     named = set() if crashed else set(answer["named"])
+    sets = [] if crashed else [list(c) for c in answer.get("ambiguous", [])]
+    offered = named | {c for alt in sets for c in alt}  # everything put forward as a cause
     lib = in_library(mechanisms)
     allowed = {c for m in lib for c in right_candidates(m)}
-    wrong = sorted(named - allowed)
+    wrong = sorted(offered - allowed)
     missed = [m for m in lib if not named & set(right_candidates(m))]
     verdict = None if crashed else answer["verdict"]
     if crashed:
         right = False
     elif cat == "none":
-        right = not named
+        right = not offered
     elif cat == "library":
         right = not missed and not wrong
     elif cat == "outside":
-        right = not named and verdict == "not explained"
+        right = not offered and verdict == "not explained"
     else:
         right = not missed and not wrong and verdict == "partly explained"
-    false_naming = crashed or (bool(named) if cat == "none" else bool(wrong) if cat in ("outside", "mixed")
+    in_sets = not crashed and 0 < len(sets) <= 2 and not (named - allowed) and all(
+        offered & set(right_candidates(m)) for m in lib)
+    false_naming = crashed or (bool(offered) if cat == "none" else bool(wrong) if cat in ("outside", "mixed")
                                else False)
     shrink = {}
     for comp, v in ({} if crashed else answer["components"]).items():
         before, after = v.get("heldout_rms_before"), v.get("heldout_rms_after")
         shrink[comp] = (1.0 - after / before) if before and after is not None and before > 0 else math.nan
     return {"category": cat, "right": bool(right), "false_naming": bool(false_naming), "wrongly_named": wrong,
-            "missed": missed, "named_right": not crashed and not missed and not wrong, "crashed": crashed,
+            "missed": missed, "named_right": not crashed and not missed and not wrong,
+            "right_or_ambiguous": bool(right or (cat == "library" and in_sets)), "crashed": crashed,
             "verdict": verdict, "shrink": shrink}
 
 
@@ -134,6 +151,7 @@ def rates(rows: list[CaseRow]) -> Rates:
     out_rows = by["outside"] + by["mixed"]
     return {
         "attribution": _rate([r["right"] for r in by["library"]]),
+        "attribution_or_ambiguous": _rate([r.get("right_or_ambiguous", r["right"]) for r in by["library"]]),
         "false_naming_none": _rate([r["false_naming"] for r in by["none"]]),
         "false_naming_outside": _rate([r["false_naming"] for r in out_rows]),
         "right_outside": _rate([r["right"] for r in by["outside"]]),
@@ -150,17 +168,25 @@ def rates(rows: list[CaseRow]) -> Rates:
     }
 
 
+def answered(r: CaseRow) -> str:
+    """What a case's diagnosis put forward: 'a+b', 'a|b' for an ambiguity, or 'none'."""
+    sets = r["ambiguous"] if "ambiguous" in r else []
+    if sets:
+        return "|".join("+".join(sorted(c)) for c in sets)
+    return "+".join(sorted(r["named"])) or "none"
+
+
 def confusion(rows: list[CaseRow]) -> str:
     """Text table: each truth (rows) against what was named (columns), counts."""
     def key(names: Sequence[str]) -> str:
         return "+".join(sorted(names)) or "none"
     truths = sorted({key(r["mechanisms"]) for r in rows})
-    cols = sorted({("CRASH" if r["crashed"] else key(r["named"])) for r in rows})
+    cols = sorted({("CRASH" if r["crashed"] else answered(r)) for r in rows})
     width = max(len(t) for t in truths) + 2
-    head = "truth \\ named".ljust(width) + "".join(c[:16].rjust(17) for c in cols)
+    head = "truth \\ named".ljust(width) + "".join(c[:24].rjust(25) for c in cols)
     lines = [head, "-" * len(head)]
     for t in truths:
         counts = [sum(1 for r in rows if key(r["mechanisms"]) == t and
-                      ("CRASH" if r["crashed"] else key(r["named"])) == c) for c in cols]
-        lines.append(t.ljust(width) + "".join((str(n) if n else ".").rjust(17) for n in counts))
+                      ("CRASH" if r["crashed"] else answered(r)) == c) for c in cols]
+        lines.append(t.ljust(width) + "".join((str(n) if n else ".").rjust(25) for n in counts))
     return "\n".join(lines)

@@ -23,7 +23,7 @@ from ...jsontypes import JSONObject
 from ..batch import Engine, Unit, open_client, run_units
 from .adapter import Answer, BlindAnswer, diagnose_blind
 from .plan import Planned, plan
-from .scoring import CaseRow, Rates, confusion, rates, score_case
+from .scoring import CaseRow, Rates, answered, confusion, rates, score_case
 from .truth.catalogue import in_library, right_candidates
 from .truth.series import make_series_case
 from .truth.steady import TruthCase, make_steady_case
@@ -118,7 +118,8 @@ def run_suite(seed: int = 1, count: int = 30, out_dir: str | Path = "diagnose_su
     for c, ans in zip(cases, answers):
         label = json.loads(c.label.read_text())   # read only now, after every diagnosis has answered
         rows.append({"case": c.name, "kind": c.kind, "mechanisms": label["mechanisms"],
-                     "named": ans.get("named", []), "verdict_text": ans.get("verdict_text", ans.get("error", "")),
+                     "named": ans.get("named", []), "ambiguous": ans.get("ambiguous", []),
+                     "verdict_text": ans.get("verdict_text", ans.get("error", "")),
                      "elapsed_s": ans.get("elapsed_s", math.nan), "components": ans.get("components", {}),
                      "impact": {m: v["impact"] for m, v in label["parameters"].items()},
                      "right_improvement": _right_improvement(label["mechanisms"], ans),
@@ -142,13 +143,15 @@ def _print(s: SuiteSummary, rows: list[CaseRow], out: Path, stream: TextIO) -> N
       f"{'' if s['noisy'] else ', exact measurements'}); labels in {out / 'labels'}, never given to the diagnosis")
     for r in rows:
         truth = "+".join(r["mechanisms"]) or "none"
-        named = "CRASH" if r["crashed"] else ("+".join(r["named"]) or "-")
+        named = "CRASH" if r["crashed"] else ("-" if answered(r) == "none" else answered(r))
         p(f"  {r['case']:<22} {r['category']:<8} truth {truth:<34} named {named:<26} "
           f"{r['verdict'] or 'crash':<17} {'right' if r['right'] else 'WRONG'}  {r['elapsed_s']:.1f} s")
     p("")
     p(confusion(rows))
     p("")
     p(f"attribution on causes in the library:      {_pct(s['attribution'])}   [target >= 90 %]")
+    p(f"  not counted in it, beside it: the right candidate in an ambiguity of at most 2 that the data do not "
+      f"separate, nothing else named: right or ambiguous {_pct(s['attribution_or_ambiguous'])}")
     p(f"false naming on 'none':                    {_pct(s['false_naming_none'])}   [target <= 10 %]")
     p(f"false naming on causes outside the library: {_pct(s['false_naming_outside'])}   [target <= 10 %]")
     p(f"right verdict, outside only ('not explained'): {_pct(s['right_outside'])}")

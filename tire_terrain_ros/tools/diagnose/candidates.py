@@ -34,6 +34,28 @@ from .samples import Measured
 SINKAGE_ZERO = ("measured", "global", "unit", "auto")
 #: Largest sinkage zero fitted, as a share of the radius.
 MAX_ZERO_R = 0.25
+#: Candidates that are two forms of one physical cause (soil pushed ahead of the rim; terrain dug by slip).
+#: Between them the better form is named; candidates of different causes that the data cannot separate are
+#: reported as an ambiguity instead (:func:`..diagnose.diagnose`).
+CAUSE = {"bulldozing": "soil wedge", "soil_wedge": "soil wedge", "slip_sinkage": "slip sinkage",
+         "excavation": "slip sinkage"}
+#: For causes the data often cannot separate: what they share, and which trials would tell them apart.
+SEPARATE = {
+    frozenset(("damping", "rate_friction")): (
+        "rate dependence", "add trials at other speeds: contact damping grows linearly with the speed, slip-rate "
+        "friction with its logarithm and in proportion to the load"),
+    frozenset(("bulldozing", "offset")): (
+        "a constant resistance", "add trials at other loads: bulldozing grows with the sinkage, a sensor offset "
+        "does not"),
+    frozenset(("soil_wedge", "offset")): (
+        "a constant resistance", "add trials at other loads: the soil wedge grows with the sinkage, a sensor "
+        "offset does not"),
+}
+
+
+def cause(candidate: str) -> str:
+    """The physical cause a candidate stands for (its own name unless :data:`CAUSE` groups it)."""
+    return CAUSE.get(candidate, candidate)
 
 
 @dataclass(frozen=True)

@@ -40,12 +40,12 @@ from ..ident.resample import permutation_pvalue
 from ..ident.solver import TaskResult
 from ..ident.units import HeldoutUnits, choose_units, kfold
 from .bagdata import SERIES_UNIT
-from .candidates import SINKAGE_ZERO, Candidate, library, zero_parameters
+from .candidates import SEPARATE, SINKAGE_ZERO, Candidate, cause, library, zero_parameters
 from .fitting import Runner
 from .forward import ForwardModel, forward_model, noise_levels
 from .progress import Progress
 from .samples import QUANTITIES, Measured
-from .scoring import Score, apply_holm, beyond, decide, on_bound, score, strength_on_bound
+from .scoring import ALPHA, Score, apply_holm, beyond, decide, on_bound, score, strength_on_bound
 from .structure import Finding, Structure, structure
 
 Array = NDArray[np.float64]
@@ -81,6 +81,9 @@ class Diagnosis:
     summary: str
     elapsed_s: float
     notes: list[str] = field(default_factory=list)
+    #: Explanations (candidate tuples, the best first) that pass the rule, stand for different causes and that
+    #: the data do not separate; then ``named`` is empty and the verdict names them all.
+    ambiguous: tuple[tuple[str, ...], ...] = ()
 
     @property
     def shrink(self) -> float:
@@ -114,10 +117,16 @@ def _where(findings: Sequence[Finding], top: int = 3) -> str:
     return "; ".join(f"{QUANTITIES[f.component][0]}: {f.where} (Holm p = {f.p_holm:.2g})" for f in findings[:top])
 
 
-def _verdict(named: tuple[str, ...], left: Structure, ranking: Sequence[Score], explanation: Score | None
-             ) -> tuple[str, str]:
+def _verdict(named: tuple[str, ...], left: Structure, ranking: Sequence[Score], explanation: Score | None,
+             ambiguous: Sequence[Sequence[str]] = ()) -> tuple[str, str]:
     significant = left.significant
     blocked = [s for s in ranking if s.applicable and s.significant and s.material and not s.nameable]
+    if ambiguous:
+        text = ambiguity_text(ambiguous)
+        if not significant:
+            return "explained", f"explained by {text}: nothing significant is left in the held-out residual"
+        return "partly explained", (f"partly explained by {text}; what is left lies in {_where(significant)}; no "
+                                    "candidate or pair fits it")
     if named and not significant:
         return "explained", f"explained by {' + '.join(named)}: nothing significant is left in the held-out residual"
     if named:
@@ -240,11 +249,13 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
         decide(s, len(pair_scores))
     options = [s for s in ranking + pair_scores if s.nameable]
     explanation = max(options, key=lambda s: s.improvement) if options else None
-    named = explanation.candidates if explanation is not None else ()
+    rivals = _rivals(model, explanation, options, r_base, seed) if explanation is not None else []
+    ambiguous = tuple([explanation.candidates] + [s.candidates for s in rivals]) if rivals else ()
+    named = explanation.candidates if explanation is not None and not rivals else ()
     n_params = len(runner.base_params) + len(zero_all) + (explanation.n_extra if explanation is not None else 0)
     before = structure(model, r_base, units.name, len(runner.base_params) + len(zero_all), seed)
     after = before if explanation is None else structure(model, explanation.heldout, units.name, n_params, seed)
-    verdict, summary = _verdict(named, after, ranking, explanation)
+    verdict, summary = _verdict(named, after, ranking, explanation, ambiguous)
     notes = list(data.notes) + [f"frame: {frame_reason}", f"held-out unit: {units.name} ({units.reason}); "
                                 f"{len(folds)} folds: " + " | ".join(", ".join(f) for f in folds)]
     if math.isfinite(day_zero):
@@ -272,16 +283,52 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
                      folds=folds, noise=noise, sinkage_zero=sinkage_zero, baseline=baseline, ranking=ranking,
                      pairs=pair_scores, explanation=explanation, named=named, before=before, after=after,
                      verdict=verdict, summary=summary, elapsed_s=time.perf_counter() - t0,
-                     notes=[n for n in notes if n])
+                     notes=[n for n in notes if n], ambiguous=ambiguous)
+
+
+def _rivals(model: ForwardModel, explanation: Score, options: Sequence[Score], r_base: Array, seed: int
+            ) -> list[Score]:
+    """Other explanations that pass the rule, stand for other causes, and that the held-out data do not tell
+    from ``explanation``: its gain over them is not beyond noise (p > ALPHA of :func:`.scoring.beyond`)."""
+    seen = {frozenset(cause(c) for c in explanation.candidates)}
+    out = []
+    for s in sorted(options, key=lambda s: -s.improvement):  # of two forms of one cause, the better one
+        causes = frozenset(cause(c) for c in s.candidates)
+        if len(s.candidates) != len(explanation.candidates) or causes in seen:
+            continue
+        _, p = beyond(model, r_base, s.heldout, explanation.heldout, seed + 2)
+        if p > ALPHA:
+            out.append(s)
+            seen.add(causes)
+    return out
+
+
+def ambiguity_text(sets: Sequence[Sequence[str]]) -> str:
+    """'rate dependence: damping or rate_friction, the data do not separate them; add trials at other speeds'."""
+    names = [" + ".join(c) for c in sets]
+    singles = [c[0] for c in sets if len(c) == 1]
+    what, how = SEPARATE.get(frozenset(singles), ("", "")) if len(singles) == 2 == len(sets) else ("", "")
+    return ((f"{what}: " if what else "") + " or ".join(names) + ", the data do not separate them"
+            + (f"; {how}" if how else ""))
+
+
+def pair_pool(ranking: Sequence[Score], pool: int) -> list[Score]:
+    """The ``pool`` best candidates that help at all (overall or in a component), the better form of each cause:
+    two forms of one cause (bulldozing and the soil wedge) make no two-effect explanation."""
+    top: list[Score] = []
+    for s in ranking:
+        helps = s.applicable and (s.improvement > 0 or any(c.better for c in s.changes.values()))
+        if helps and len(top) < pool and all(cause(s.name) != cause(t.name) for t in top):
+            top.append(s)
+    return top
 
 
 def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking: list[Score],
            fits: dict[str, dict[str, TaskResult]], r_base: Array, seed: int, pool: int) -> list[Score]:
-    """Fit and score pairs of the ``pool`` best candidates that help at all (overall or in a component)."""
+    """Fit and score pairs of the :func:`pair_pool`."""
     if pool < 2:
         return []
-    helpful = [s for s in ranking if s.applicable and (s.improvement > 0 or any(c.better for c in s.changes.values()))]
-    top = helpful[:pool]
+    top = pair_pool(ranking, pool)
     by_name = {c.name: c for c in usable}
     combos = [(f"{a.name}+{b.name}", [by_name[a.name], by_name[b.name]]) for i, a in enumerate(top)
               for b in top[i + 1:]]

@@ -54,7 +54,7 @@ def before_after(d: Diagnosis, path: Path) -> None:
         curves = [("measured", obs, "k", "-" if series else ".")]
         curves.append(("baseline (held-out)", obs + before[q] * f, "tab:blue", "-" if series else "x"))
         if after is not None:
-            curves.append((f"with {' + '.join(d.named)} (held-out)", obs + after[q] * f, "tab:red",
+            curves.append((f"with {' + '.join(d.explanation.candidates)} (held-out)", obs + after[q] * f, "tab:red",
                            "-" if series else "+"))
         for label, y, color, marker in curves:
             if series:

@@ -8,7 +8,7 @@ from pathlib import Path
 from .diagnose import Diagnosis
 from .plots import write_figures
 from .samples import QUANTITIES
-from .summary import component_lines, summary_dict
+from .summary import component_lines, standing, summary_dict
 
 
 class _Page:
@@ -79,8 +79,7 @@ def pages(d: Diagnosis, figures: list[str]) -> tuple[str, str]:
             continue
         cells = [f"{c.rms_after:.3g} {c.unit} ({100 * (c.ratio - 1):+.0f} %; "
                  f"{c.ratio_interval[0]:.2f}..{c.ratio_interval[1]:.2f})" for c in (s.changes[q] for q in comps)]
-        state = ("named" if s is d.explanation else "passes the rule; a better one is named") if s.nameable \
-            else s.why_not()
+        state = standing(d, s, "named", "passes the rule; a better one is named")
         rows.append([str(i), s.name, s.label] + cells + [_pct(s.improvement), f"{s.p_holm:.2g}", state])
     page.table(["#", "candidate", "effect"] + [f"{QUANTITIES[q][0]} after (change; ratio 95 %)" for q in comps]
                + ["weighted improvement", "Holm p", "named?"], rows)

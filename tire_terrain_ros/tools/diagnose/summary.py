@@ -6,6 +6,9 @@ The summary is read by programs (the blind suite, CI); its stable keys are:
   "explained" with an empty ``named`` means the fitted base model leaves nothing
   significant (no gap to explain);
 - ``named``: the candidate names named (empty unless explained / partly explained);
+- ``ambiguous``: explanations (lists of candidate names, the best first) that all pass the
+  naming rule, stand for different causes and that the data do not separate; when it is
+  not empty, ``named`` is empty and the verdict names them all ("damping or rate_friction");
 - ``components``: per predicted component (``tractive_force``; ``sinkage`` in the
   load frame, ``load`` in the sinkage frame; ``torque`` when measured; ``side_force``
   at a slip angle with a measured side force)
@@ -124,6 +127,7 @@ class Summary(TypedDict):
 
     verdict: str
     named: list[str]
+    ambiguous: list[list[str]]
     summary: str
     components: dict[str, ComponentSummary]
     frame: str
@@ -196,7 +200,8 @@ def summary_dict(d: Diagnosis, figures: list[str] | None = None) -> Summary:
     w = mean_load(d)
     final = d.final
     return {
-        "verdict": d.verdict, "named": list(d.named), "summary": d.summary,
+        "verdict": d.verdict, "named": list(d.named), "ambiguous": [list(c) for c in d.ambiguous],
+        "summary": d.summary,
         "components": {q: change_dict(c, w) for q, c in final.changes.items()},
         "frame": d.frame, "frame_reason": d.frame_reason, "heldout_unit": d.units.name,
         "heldout_units": d.units.units, "folds": d.folds, "sinkage_zero": d.sinkage_zero,
@@ -227,6 +232,16 @@ def component_lines(d: Diagnosis) -> list[str]:
     return out
 
 
+def standing(d: Diagnosis, s: Score, named: str, passes: str) -> str:
+    """How a score stands in the verdict: named, not separated from another, passes, or why not."""
+    if not s.nameable:
+        return f"no: {s.why_not()}"
+    if s.candidates in d.ambiguous:
+        return "passes; the data do not separate it from " + " or ".join(
+            " + ".join(c) for c in d.ambiguous if c != s.candidates)
+    return named if s is d.explanation else passes
+
+
 def format_text(d: Diagnosis) -> str:
     """A short console summary: verdict, per-component before/after, what is left, the ranking."""
     lines = [f"diagnosis of {d.data.name}: {d.verdict.upper()}", f"  {d.summary}",
@@ -239,8 +254,7 @@ def format_text(d: Diagnosis) -> str:
     lines.append("  candidates (held-out change per component, weighted improvement, Holm p, named):")
     for s in d.ranking + d.pairs:
         if s.applicable:
-            state = ("NAMED" if s is d.explanation else "passes, a better one is named") if s.nameable \
-                else f"no: {s.why_not()}"
+            state = standing(d, s, "NAMED", "passes, a better one is named")
             lines.append(f"    {s.name:<28} {s.trade():<40} {_pct(s.improvement):>9} p={s.p_holm:<7.2g} {state}")
         else:
             lines.append(f"    {s.name:<28} not tested: {s.reason}")
