@@ -27,10 +27,10 @@ from tire_terrain_ros.tools.data.errors import DataError
 from tire_terrain_ros.tools.diagnose import cli, diagnose, load_mcap, load_steady_csv
 from tire_terrain_ros.tools.diagnose.diagnose import VERDICTS, _rivals, _verdict, ambiguity_text, pair_pool
 from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
-from tire_terrain_ros.tools.diagnose.candidates import base_parameters, library
+from tire_terrain_ros.tools.diagnose.candidates import base_parameters, cause, library, limited
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
-from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score, strength_on_bound
+from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score, shadow, strength_on_bound
 from tire_terrain_ros.tools.diagnose.structure import factors, structure
 from tire_terrain_ros.tools.ident.frames import SOLVE_TOL, solve_deflection
 
@@ -453,6 +453,12 @@ def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_n
     # a saturation length on its bound is a shape the data do not pin down, not an effect pushed too far
     assert strength_on_bound(excavation.params, {depth.name: 0.5 * depth.upper, scale.name: scale.upper},
                              dict(excavation.null)) == []
+    # the damping's bounds bound the search, they are no physical limit: only limited strengths count
+    damping = lib["damping"]
+    top = {p.name: p.upper for p in damping.params}
+    assert strength_on_bound(damping.params, top, dict(damping.null)) == ["c1", "c2"]
+    assert limited(damping.params) == [] and limited(plastic.params) == list(plastic.params)
+    assert limited(offset.params) == list(offset.params)
     rng = np.random.default_rng(5)
     r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
     s = score(Score("offset", "test", ("offset",), heldout=rng.normal(0.0, 1.0, model.n_res)), model, r_base, 0)
@@ -519,3 +525,33 @@ def test_pairs_combine_causes_not_two_forms_of_one():
                cand("slip_sinkage", 0.09), cand("plastic", -0.2)]
     assert [s.name for s in pair_pool(ranking, 3)] == ["soil_wedge", "offset", "excavation"]
     assert [s.name for s in pair_pool(ranking, 5)] == ["soil_wedge", "offset", "excavation"]  # plastic helps nowhere
+
+
+def _passing(name, improvement, stand_in=(), **kw):
+    candidates = tuple(name.split("+"))
+    return Score(name, "test", candidates, improvement=improvement, stand_in=list(stand_in),
+                 nameable=not stand_in, **kw)
+
+
+def test_a_candidate_that_takes_the_gap_of_a_better_stand_in_is_not_named():
+    offset = _passing("offset", 0.45, ["obs.offset_load"])
+    wedge, dozer = _passing("soil_wedge", 0.36), _passing("bulldozing", 0.32)
+    exponent = _passing("sinkage_exponent", 0.12)
+    # soil_wedge adds nothing beyond the stand-in offset; bulldozing is another form of the same cause
+    same_gap = _passing("offset+soil_wedge", 0.45, ["obs.offset_load"], beyond_best=0.0, p_beyond=0.6)
+    pair = _passing("soil_wedge+sinkage_exponent", 0.48, beyond_best=0.12, p_beyond=0.002)
+    singles, pairs = [offset, wedge, dozer, exponent], [same_gap, pair]
+    for s in singles + pairs:
+        shadow(s, singles, pairs, cause)
+    assert (wedge.shadowed_by, dozer.shadowed_by) == ("offset", "offset")
+    assert not wedge.nameable and not dozer.nameable and "stand-in offset absorbs" in wedge.why_not()
+    assert exponent.nameable  # worse than the stand-in, but no pair with it was fitted: no evidence either way
+    assert not pair.nameable  # a shadowed member, and only 3 % beyond the stand-in
+    # a candidate that adds its own part beyond the stand-in is named, and so is a pair well beyond it
+    wedge, dozer = _passing("soil_wedge", 0.36), _passing("bulldozing", 0.32)
+    own = _passing("offset+soil_wedge", 0.7, ["obs.offset_load"], beyond_best=0.25, p_beyond=0.001)
+    pair = _passing("soil_wedge+sinkage_exponent", 0.6, beyond_best=0.24, p_beyond=0.002)
+    singles, pairs = [offset, wedge, dozer], [own, pair]
+    for s in singles + pairs:
+        shadow(s, singles, pairs, cause)
+    assert wedge.nameable and dozer.nameable and pair.nameable and not wedge.shadowed_by

@@ -53,6 +53,18 @@ SEPARATE = {
 }
 
 
+#: Strengths whose bounds are physical limits rather than search ranges: a working sensor's zero error is
+#: under half the load and its gain within 0.5-2, a permanent set is less than the penetration. A fit that
+#: ends on one of them is a stand-in (:mod:`.scoring`, rule 4). The bounds of the soil and rate effects only
+#: bound the search: a form that fits its cause badly may need a large size, which says nothing of the cause.
+PHYSICAL_LIMITS = ("obs.offset_", "obs.gain_", "effects.plastic_ratio")
+
+
+def limited(params: Sequence[Param]) -> list[Param]:
+    """The parameters among ``params`` whose bounds are physical limits (:data:`PHYSICAL_LIMITS`)."""
+    return [p for p in params if p.name.startswith(PHYSICAL_LIMITS)]
+
+
 def cause(candidate: str) -> str:
     """The physical cause a candidate stands for (its own name unless :data:`CAUSE` groups it)."""
     return CAUSE.get(candidate, candidate)

@@ -40,12 +40,12 @@ from ..ident.resample import permutation_pvalue
 from ..ident.solver import TaskResult
 from ..ident.units import HeldoutUnits, choose_units, kfold
 from .bagdata import SERIES_UNIT
-from .candidates import SEPARATE, SINKAGE_ZERO, Candidate, cause, library, zero_parameters
+from .candidates import SEPARATE, SINKAGE_ZERO, Candidate, cause, library, limited, zero_parameters
 from .fitting import Runner
 from .forward import ForwardModel, forward_model, noise_levels
 from .progress import Progress
 from .samples import QUANTITIES, Measured
-from .scoring import ALPHA, Score, apply_holm, beyond, decide, on_bound, score, strength_on_bound
+from .scoring import ALPHA, Score, apply_holm, beyond, decide, on_bound, score, shadow, strength_on_bound
 from .structure import Finding, Structure, structure
 
 Array = NDArray[np.float64]
@@ -237,7 +237,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
             s.heldout, s.insample = held[c.name], fits[c.name]["all"].residuals
             s.values = dict(fits[c.name]["all"].values)
             s.at_bound = on_bound(c.params, s.values, dict(c.null))
-            s.stand_in = strength_on_bound(c.params, s.values, dict(c.null))
+            s.stand_in = strength_on_bound(limited(c.params), s.values, dict(c.null))
             score(s, model, r_base, seed)
         scores.append(s)
     ranking = sorted(scores, key=lambda s: (not s.applicable, -(s.improvement if s.applicable else -1e9)))
@@ -247,6 +247,8 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
         decide(s)
     for s in pair_scores:
         decide(s, len(pair_scores))
+    for s in ranking + pair_scores:  # singles first: a pair's test reads its members'
+        shadow(s, ranking, pair_scores, cause)
     options = [s for s in ranking + pair_scores if s.nameable]
     explanation = max(options, key=lambda s: s.improvement) if options else None
     rivals = _rivals(model, explanation, options, r_base, seed) if explanation is not None else []
@@ -344,7 +346,7 @@ def _pairs(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking
                   values=dict(pair_fits[name]["all"].values))
         nulls = {k: v for c in cands for k, v in c.null.items()}
         s.at_bound = on_bound([p for c in cands for p in c.params], s.values, nulls)
-        s.stand_in = strength_on_bound([p for c in cands for p in c.params], s.values, nulls)
+        s.stand_in = strength_on_bound(limited([p for c in cands for p in c.params]), s.values, nulls)
         score(s, model, r_base, seed)
         better = min((singles[c.name] for c in cands), key=lambda m: m.heldout_sse)
         s.beyond_best, s.p_beyond = beyond(model, r_base, better.heldout, s.heldout, seed + 1)

@@ -22,7 +22,13 @@ intervals from a bootstrap over held-out units. A candidate is **named** only if
    the effect can plausibly be (a load offset of half the load, a permanent set of
    90 % of the penetration, ...); a fit that pushes a strength there wants more of
    the effect than it can give, so it absorbs a cause it does not model (a level
-   per test day, a drifting zero, a coupled channel).
+   per test day, a drifting zero, a coupled channel). Only strengths whose bounds
+   are physical limits count (:data:`.candidates.PHYSICAL_LIMITS`),
+5. it does not take the part of the error that a better stand-in absorbs: where a
+   stand-in explains more and the pair of the two was fitted, the candidate must
+   add at least :data:`MIN_IMPROVEMENT` of the baseline's error beyond the
+   stand-in, beyond noise (p <= :data:`ALPHA`). Otherwise setting the stand-in
+   aside would only hand its gap to the next candidate down.
 
 Otherwise the report says what it trades ("sinkage -40 %, tractive force
 +190 %: not named").
@@ -31,7 +37,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -110,6 +116,7 @@ class Score:
         changes: per component, held-out RMS before (baseline) and after.
         at_bound: its parameters that end on a bound in the fit to all data (weaker evidence).
         stand_in: its strengths that end on their far bound in the fit to all data (rule 4: not named).
+        shadowed_by: the better stand-in whose part of the error it takes (rule 5: not named).
         beyond_best: for a pair, the share of the baseline's squared error it removes beyond its better
             member; p_beyond the sign-flip p of that gain.
         nameable: it meets the naming rule.
@@ -133,6 +140,7 @@ class Score:
     changes: dict[str, Change] = field(default_factory=dict)
     at_bound: list[str] = field(default_factory=list)
     stand_in: list[str] = field(default_factory=list)
+    shadowed_by: str = ""
     beyond_best: float = math.nan
     p_beyond: float = math.nan
     nameable: bool = False
@@ -169,6 +177,8 @@ class Score:
             reasons.append(f"a stand-in: {', '.join(self.stand_in)} on "
                            f"{'its bound' if len(self.stand_in) == 1 else 'their bounds'} (the data want more of the "
                            "effect than it can give)")
+        if self.shadowed_by:
+            reasons.append(f"takes the part of the error the stand-in {self.shadowed_by} absorbs")
         if not self.significant:
             reasons.append(f"not beyond noise (Holm p = {self.p_holm:.2g}, units agreeing: sign-flip p = "
                            f"{self.p_sign:.2g})")
@@ -267,6 +277,38 @@ def decide(s: Score, n_pairs: int = 1) -> bool:
         ok = bool(s.beyond_best >= MIN_IMPROVEMENT and s.p_beyond <= ALPHA / max(n_pairs, 1))
     s.nameable = bool(ok)
     return s.nameable
+
+
+def shadow(s: Score, singles: Sequence[Score], pairs: Sequence[Score], cause: Callable[[str], str] = str) -> bool:
+    """Rule 5: un-name ``s`` when a better stand-in absorbs the part of the error it takes; True if it did.
+
+    A single is shadowed when the pair of it (or another form of its cause, by ``cause``) with the stand-in
+    adds less than MIN_IMPROVEMENT beyond the stand-in, or not beyond noise; a pair when one of its members is
+    shadowed and the pair does not beat that stand-in by MIN_IMPROVEMENT. Call it on the singles first.
+    """
+    if not s.nameable:
+        return False
+    if len(s.candidates) > 1:
+        by_name = {m.name: m for m in singles}
+        for member in s.candidates:
+            other = by_name[member].shadowed_by if member in by_name else ""
+            stand_in = next((m for m in singles if m.name == other), None)
+            if stand_in is not None and s.improvement - stand_in.improvement < MIN_IMPROVEMENT:
+                s.nameable, s.shadowed_by = False, other
+                return True
+        return False
+    for other in singles:
+        if other is s or not other.applicable or not other.stand_in or not other.improvement > s.improvement:
+            continue
+        want = {cause(s.name), cause(other.name)}
+        pair = next((p for p in pairs if {cause(c) for c in p.candidates} == want and other.name in p.candidates),
+                    None)
+        if pair is None or not math.isfinite(pair.beyond_best):
+            continue
+        if pair.beyond_best < MIN_IMPROVEMENT or pair.p_beyond > ALPHA:
+            s.nameable, s.shadowed_by = False, other.name
+            return True
+    return False
 
 
 def strength_on_bound(params: Sequence[Param], values: dict[str, float], nulls: dict[str, float]) -> list[str]:
