@@ -240,6 +240,26 @@ class SpokeWheels:
         phi = 2.0 * np.pi * np.arange(self.n_spokes)[None, :] / self.n_spokes - self._kin[4][:, None]
         return np.angle(np.exp(1j * phi))
 
+    def contact_spokes(self, row: int) -> tuple[NDArray[np.intp], Array, Array]:
+        """Wheel ``row``'s spokes in contact: their indices, their (k, 3) anchors C relative to the
+        hub (x, y, z) [m] and the (k, 3) forces of the terrain on them (x, y, z) [N].
+
+        The values of ``spoke_points(lateral=True)["anchor"]``, ``spoke_force_n`` and
+        ``spoke_force_y_n`` at those spokes, for one wheel, without building every spoke of
+        every wheel (a spoke cloud needs only these, 100 times a second per wheel).
+        """
+        inside = np.flatnonzero(self.phase[row] != Phase.FREE)
+        win = self._win_idx[row]
+        fx, _, _, anchor_z = self._win_spring
+        height = np.full(self.n_spokes, -self._kin[1][row])
+        height[win] = np.broadcast_to(anchor_z, np.shape(fx))[row]
+        force = np.zeros((self.n_spokes, 3))
+        force[win, 0], force[win, 2] = self._win_force[0][row], self._win_force[1][row]
+        if self._win_force[2] is not None:
+            force[win, 1] = self._win_force[2][row]
+        anchor = np.stack([self.anchor_x_m[row, inside], self.anchor_y_m[row, inside], height[inside]], axis=1)
+        return inside, anchor, force[inside]
+
     def spoke_points(self, lateral: bool = False) -> dict[str, Array]:
         """(N, M, 2) points of every spoke relative to the hub, (x, z) [m]: the tip P, the
         terrain anchor C (below the surface where a rut or excavation lies) and the spring

@@ -42,32 +42,22 @@ POINT_FIELDS = [PointField(name=name, offset=POINT_DTYPE.fields[name][1], dataty
                 for name, kind, _ in FIELDS]
 
 
-def spoke_points(model: SpokeWheels, row: int, anchors: np.ndarray | None = None) -> np.ndarray:
-    """Structured array (POINT_DTYPE) of wheel ``row``'s spokes in contact.
-
-    ``anchors``: ``model.spoke_points(lateral=True)["anchor"]`` if the caller has it (it is
-    computed for every wheel of the model at once).
-    """
-    phase = model.phase[row]
-    inside = np.flatnonzero(phase != Phase.FREE)
-    if anchors is None:
-        anchors = model.spoke_points(lateral=True)["anchor"]
-    anchor = anchors[row, inside]
-    force = model.spoke_force_n[row, inside]
-    out = np.zeros(inside.size, dtype=POINT_DTYPE)
+def spoke_points(model: SpokeWheels, row: int) -> np.ndarray:
+    """Structured array (POINT_DTYPE) of wheel ``row``'s spokes in contact."""
+    inside, anchor, force = model.contact_spokes(row)
+    out = np.empty(inside.size, dtype=POINT_DTYPE)
     out["x"], out["y"], out["z"] = anchor[:, 0], anchor[:, 1], anchor[:, 2]
     out["spoke"] = inside
-    out["phase"] = phase[inside]
-    out["normal_force"] = force[:, 1]
+    out["phase"] = model.phase[row, inside]
+    out["normal_force"] = force[:, 2]
     out["tangential_x"] = force[:, 0]
-    out["tangential_y"] = model.spoke_force_y_n[row, inside]
+    out["tangential_y"] = force[:, 1]
     return out
 
 
-def spoke_cloud(model: SpokeWheels, row: int, stamp: object, frame_id: str,
-                anchors: np.ndarray | None = None) -> PointCloud2:
+def spoke_cloud(model: SpokeWheels, row: int, stamp: object, frame_id: str) -> PointCloud2:
     """The cloud of wheel ``row`` with the header of its wrench (``stamp``: a builtin_interfaces Time)."""
-    return _cloud_message(spoke_points(model, row, anchors), stamp, frame_id)
+    return _cloud_message(spoke_points(model, row), stamp, frame_id)
 
 
 def _cloud_message(points: np.ndarray, stamp: object, frame_id: str) -> PointCloud2:
@@ -126,9 +116,9 @@ class CloudEncoder:
         if deserialize_message(self.encode_points(stamp, probe), PointCloud2) != expected:
             raise RuntimeError("PointCloud2 CDR layout not as expected")
 
-    def encode(self, stamp_ns: int, model: SpokeWheels, row: int, anchors: np.ndarray | None = None) -> bytes:
-        """The CDR bytes of ``spoke_cloud(model, row, stamp, frame_id, anchors)``."""
-        return self.encode_points(stamp_ns, spoke_points(model, row, anchors))
+    def encode(self, stamp_ns: int, model: SpokeWheels, row: int) -> bytes:
+        """The CDR bytes of ``spoke_cloud(model, row, stamp, frame_id)``."""
+        return self.encode_points(stamp_ns, spoke_points(model, row))
 
     def encode_points(self, stamp_ns: int, points: np.ndarray) -> bytes:
         """The CDR bytes of the cloud of ``points`` (POINT_DTYPE) stamped ``stamp_ns``."""

@@ -21,8 +21,6 @@ import math
 import time
 from typing import Callable
 
-import numpy as np
-from numpy.typing import NDArray
 from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.publisher import Publisher
 
@@ -194,16 +192,13 @@ class StepLoop:
             if recorder.active:
                 recorder.write_raw(ports.wrench_topic, wrench, t_ns)
         if with_phases:
-            anchors: dict[int, NDArray[np.float64]] = {}  # per model: the anchors of all its wheels, computed once
             for out in outputs:
                 ports = ports_of[out.wheel.cfg.name]
                 phases = ports.phases.encode(out.phase)
                 ports.phase_pub.publish(phases)
                 cloud = None
                 if ports.cloud_pub is not None:
-                    if id(out.model) not in anchors:
-                        anchors[id(out.model)] = out.model.spoke_points(lateral=True)["anchor"]
-                    cloud = ports.cloud.encode(t_ns, out.model, out.row, anchors[id(out.model)])
+                    cloud = ports.cloud.encode(t_ns, out.model, out.row)
                     ports.cloud_pub.publish(cloud)
                 if recorder.active:
                     recorder.write_raw(ports.phase_topic, phases, t_ns)
