@@ -1,9 +1,11 @@
 """The node's process: ROS start-up, the executor, and a clean end on SIGINT and SIGTERM.
 
-The signal handlers only raise a flag; the loop spins in slices of :data:`SLICE_S`, and
-every callback of the node is bounded in wall time (inputs are O(1), a timer callback
-stops catching up after ``CATCH_UP_WALL_S``, a step's model time is budgeted), so the
-node ends, its recording closed, within a fraction of a second whatever it is doing.
+The signal handlers only raise a flag; the loop spins in slices of :data:`SLICE_S` (a
+slice runs every callback that comes up in it, so the loop's own Python work is 20 passes
+a second, not one per callback), and every callback of the node is bounded in wall time
+(inputs are O(1), a timer callback stops catching up after ``CATCH_UP_WALL_S``, a step's
+model time is budgeted), so the node ends, its recording closed, within a fraction of a
+second whatever it is doing.
 """
 from __future__ import annotations
 
@@ -18,8 +20,10 @@ from rclpy.context import Context
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from ..errors import TireTerrainError
+from .dds import use_writer_profile
 
 __all__ = ["SLICE_S", "make_executor", "run"]
 
@@ -58,6 +62,7 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None, e
     previous = {s: signal.signal(s, lambda signum, frame: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     logger = rclpy.logging.get_logger(name)
     node: Node | None = None
+    profile = use_writer_profile()  # before ROS starts: Fast DDS reads it when the participant is made
     try:
         try:
             rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -69,10 +74,13 @@ def run(factory: Callable[[], Node], name: str, args: list[str] | None = None, e
         except TireTerrainError as exc:
             logger.fatal(f"cannot start: {exc}")
             return 2
+        if profile is not None:
+            logger.info(f"Fast DDS profiles from {profile}")
         executor = make_executor()
         executor.add_node(node)
+        never = Future()  # spins a whole slice per call, not one callback: ~3000 callbacks a second
         while rclpy.ok() and not stop.is_set():
-            executor.spin_once(timeout_sec=SLICE_S)
+            executor.spin_until_future_complete(never, timeout_sec=SLICE_S)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
