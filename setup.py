@@ -15,7 +15,7 @@ setup(
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.xml")),
     ],
-    package_data={PACKAGE: ["py.typed", "tools/data/cmu_smooth/*.csv", "tools/data/cmu_smooth/LICENSE",
+    package_data={PACKAGE: ["py.typed", "ros/fastdds_writers.xml", "tools/data/cmu_smooth/*.csv", "tools/data/cmu_smooth/LICENSE",
                             "tools/data/cmu_smooth/PROVENANCE.md"]},
     python_requires=">=3.10",
     install_requires=["setuptools", "numpy", "scipy", "pyyaml", "matplotlib", "mcap", "numba>=0.60",

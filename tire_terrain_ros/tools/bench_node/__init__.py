@@ -29,6 +29,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 
 from ...ros.messages import diagnostic_values, stamp_ns
+from ...ros.dds import use_writer_profile
 from ...ros.spin import make_executor
 from ..demo.processes import DemoError, child_env, start_node, stop
 from .driver import WARMUP_S, Driver, bench_params, proc_sample
@@ -74,6 +75,7 @@ def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool) 
         (tmp / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
         proc = start_node(tmp / "params.yaml", domain, tmp / "node.log",
                           NULL_NODE if null_model else "tire_terrain_ros.ros.node")
+        use_writer_profile()  # the driver publishes 1800 inputs a second: its writers tuned as the node's
         context = Context()
         rclpy.init(context=context, domain_id=domain)
         node = rclpy.create_node("tire_terrain_bench_driver", context=context)
