@@ -285,10 +285,10 @@ class Stepper:
         out = []
         for g in self.groups:
             model = g.model
-            wrench = np.stack([model.force_x_n, model.force_y_n, model.force_z_n,
-                               model.torque_x_nm, model.torque_y_nm, model.torque_z_nm], axis=1).tolist()
-            out += [WheelOutput(wheel, tuple(wrench[row]), model.phase[row], model, row)
-                    for row, wheel in enumerate(g.wheels)]
+            wrench = zip(model.force_x_n.tolist(), model.force_y_n.tolist(), model.force_z_n.tolist(),
+                         model.torque_x_nm.tolist(), model.torque_y_nm.tolist(), model.torque_z_nm.tolist())
+            out += [WheelOutput(wheel, values, model.phase[row], model, row)
+                    for row, (wheel, values) in enumerate(zip(g.wheels, wrench))]
         return out
 
     def set_wheels(self, wheels: Sequence[WheelSettings]) -> list[WheelGroup]:
