@@ -3,7 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import UInt8MultiArray
 
@@ -40,3 +43,20 @@ def test_phase_bytes_are_the_phase_message(spokes: int) -> None:
     rows = rng.integers(0, 4, (3, spokes)).astype(np.uint8)
     for codes in (rows[1], rows[2][::-1], rows[0].astype(np.int64)):  # a model row, a strided view, another dtype
         assert deserialize_message(encoder.encode(codes), UInt8MultiArray) == m.phases(codes)
+
+
+_text = st.text(alphabet=st.characters(blacklist_categories=("Cs",), blacklist_characters="\x00"), max_size=12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(stamp=st.integers(0, 2**31 * 1_000_000_000 - 1), statuses=st.lists(st.tuples(
+    st.sampled_from([m.OK, m.WARN, m.ERROR]), _text, _text, _text,
+    st.lists(st.tuples(_text, _text), max_size=5)), max_size=4))
+def test_diagnostic_bytes_are_the_diagnostic_message(stamp, statuses) -> None:
+    """Bytes written field by field deserialize to the message built from the same statuses: every string
+    length and alignment (odd lengths, empty strings, multi-byte UTF-8, statuses without values)."""
+    given_statuses = [m.Status(level, name, message, hw, tuple(values))
+                      for level, name, message, hw, values in statuses]
+    got = deserialize_message(m.encode_diagnostic_array(stamp, given_statuses), DiagnosticArray)
+    assert got == m.diagnostic_array(stamp, given_statuses)
+    assert [m.diagnostic_values(s) for s in got.status] == [dict(s.values) for s in given_statuses]

@@ -212,7 +212,9 @@ class SpokeWheels:
 
     def phase_counts(self) -> NDArray[np.int64]:
         """(N, 5) spokes per phase, columns in :class:`Phase` order."""
-        return np.stack([(self.phase == p).sum(axis=1) for p in Phase], axis=1)
+        n, kinds = self.n_wheels, len(Phase)  # one pass: codes offset per wheel, then counted
+        codes = self.phase + (kinds * np.arange(n, dtype=np.intp))[:, None]
+        return np.bincount(codes.ravel(), minlength=kinds * n).reshape(n, kinds)
 
     def contact_arc_rad(self) -> Array:
         """Arc of circumference in contact per wheel [rad]."""

@@ -6,10 +6,10 @@ totals, so a monitor that misses a report loses nothing.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TypedDict
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from visualization_msgs.msg import MarkerArray
 
 from ..model import Phase
@@ -17,6 +17,8 @@ from . import messages as m
 from .inputs import KINDS, WheelInputs
 from .stepper import Stepper, WheelGroup
 
+#: Keys of a wheel's spoke counts per phase, in :class:`~..model.Phase` order.
+_SPOKE_KEYS = tuple(f"spokes_{p.name.lower()}" for p in Phase)
 #: Key of the node's schedule start in its stepping status (read by the replay).
 START_KEY = "schedule_start_ns"
 #: Key of a wheel's substep limit in its status, and of all of them in a recording's custom_data
@@ -104,19 +106,23 @@ class Diagnostics:
     def _new(self, key: str, value: int) -> int:
         return value - self.reported.get(key, 0)
 
-    def array(self, now_ns: int, context: NodeContext) -> DiagnosticArray:
-        """All statuses at ``now_ns``; ``context`` adds node-level values (clock, rate, recording)."""
-        statuses = [self._wheel(group, row, wheel, now_ns)
-                    for group in self.stepper.groups for row, wheel in enumerate(group.wheels)]
+    def statuses(self, now_ns: int, context: NodeContext) -> list[m.Status]:
+        """All statuses at ``now_ns`` (:func:`~.messages.diagnostic_array` makes the message of them,
+        :func:`~.messages.encode_diagnostic_array` its bytes); ``context`` adds node-level values (clock, rate,
+        recording). The counters reported become the base of the next report's news."""
+        statuses = []
+        for group in self.stepper.groups:
+            counts = group.model.phase_counts().tolist()  # once per model, not per wheel
+            statuses += [self._wheel(group, row, wheel, now_ns, counts[row]) for row, wheel in enumerate(group.wheels)]
         statuses.append(self._stepping(now_ns, any(s.level != m.OK for s in statuses), context))
         stats = self.stats
         self.reported = {"overruns": stats.overruns, "skipped": stats.skipped_steps,
                          "degraded": stats.degraded_steps, "dropped": sum(self.stepper.dropped.values())}
         for wheel in self.stepper.wheels:
             self.reported[f"dropped:{wheel.cfg.name}"] = sum(wheel.dropped.values())
-        return m.diagnostic_array(now_ns, statuses)
+        return statuses
 
-    def _wheel(self, group: WheelGroup, row: int, wheel: WheelInputs, now: int) -> DiagnosticStatus:
+    def _wheel(self, group: WheelGroup, row: int, wheel: WheelInputs, now: int, counts: list[int]) -> m.Status:
         model, cfg = group.model, wheel.cfg
         staleness = self.staleness.setdefault(cfg.name, {kind: _Staleness() for kind in KINDS})
         ages = {kind: wheel.inputs[kind].age_s(now) for kind in wheel.kinds}
@@ -131,13 +137,12 @@ class Diagnostics:
                     for kind in stale]
         if new_drops:
             problems.append(f"dropped {new_drops} input(s)")
-        counts = model.phase_counts()[row]
         values: dict[str, m.DiagnosticValue] = {
             "force_x_n": model.force_x_n[row], "force_y_n": model.force_y_n[row], "force_z_n": model.force_z_n[row],
             "torque_x_nm": model.torque_x_nm[row], "torque_y_nm": model.torque_y_nm[row],
             "torque_z_nm": model.torque_z_nm[row],
-            **{f"spokes_{p.name.lower()}": int(counts[p]) for p in Phase},
-            "contact_arc_rad": model.contact_arc_rad()[row],
+            **{key: count for key, count in zip(_SPOKE_KEYS, counts)},
+            "contact_arc_rad": sum(counts[1:]) * (2.0 * math.pi / model.n_spokes),  # as model.contact_arc_rad
             "stored_energy_j": model.stored_energy_j[row], "dissipated_j": model.dissipated_j[row],
             "work_in_j": model.work_in_j[row],
             "x_m": wheel.kin[0], "height_m": wheel.kin[1], "vx_m_s": wheel.kin[2], "vz_m_s": wheel.kin[3],
@@ -150,7 +155,7 @@ class Diagnostics:
         return m.diagnostic_status(f"{self.node_name}: {cfg.name}", cfg.joint_name, m.WARN if problems else m.OK,
                                    "; ".join(problems) or "ok", values)
 
-    def _stepping(self, now: int, wheel_warns: bool, context: NodeContext) -> DiagnosticStatus:
+    def _stepping(self, now: int, wheel_warns: bool, context: NodeContext) -> m.Status:
         stats, stepper = self.stats, self.stepper
         schedule = stepper.schedule
         dropped = dict(stepper.dropped)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import array
 import math
 import struct
-from typing import Mapping, Sequence, Union
+from typing import Mapping, NamedTuple, Sequence, Union
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -200,13 +200,14 @@ class WrenchEncoder:
             raise RuntimeError("WrenchStamped CDR layout not as expected")
         self._values = struct.Struct(f"{self._order}6d")
         self._values_at = at[0]
+        self._stamp = struct.Struct(f"{self._order}iI")
         self._check()
 
     def encode(self, stamp: int, values: Sequence[float]) -> bytes:
         """The CDR bytes of ``wrench(stamp, frame_id, values)`` (six floats, :data:`WRENCH_FIELDS`)."""
         buf = self._buf
         sec, nanosec = divmod(stamp, _NS)
-        struct.pack_into(f"{self._order}iI", buf, self._stamp_at, sec, nanosec)
+        self._stamp.pack_into(buf, self._stamp_at, sec, nanosec)
         self._values.pack_into(buf, self._values_at, *values)
         return bytes(buf)
 
@@ -251,6 +252,13 @@ def _offset(data: bytes, field: bytes) -> int:
 
 
 def _text(value: DiagnosticValue) -> str:
+    kind = type(value)  # the common types first: some 200 values ten times a second
+    if kind is float or kind is np.float64:
+        return f"{value:.6g}"
+    if kind is str:
+        return value  # type: ignore[return-value]
+    if kind is int:
+        return str(value)
     if isinstance(value, (bool, np.bool_)):
         return "true" if value else "false"
     if isinstance(value, (float, np.floating)):
@@ -258,18 +266,69 @@ def _text(value: DiagnosticValue) -> str:
     return str(value)
 
 
+class Status(NamedTuple):
+    """One ``diagnostic_msgs/DiagnosticStatus``, its values already text (:func:`diagnostic_status`)."""
+
+    level: bytes
+    name: str
+    message: str
+    hardware_id: str
+    values: tuple[tuple[str, str], ...]
+
+
 def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
-                      values: Mapping[str, DiagnosticValue]) -> DiagnosticStatus:
+                      values: Mapping[str, DiagnosticValue]) -> Status:
     """One status with its values as key/value text (floats to 6 significant digits)."""
-    return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
-                            values=[KeyValue(key=k, value=_text(v)) for k, v in values.items()])
+    return Status(level, name, message, hardware_id, tuple((k, _text(v)) for k, v in values.items()))
 
 
-def diagnostic_array(stamp: int, statuses: Sequence[DiagnosticStatus]) -> DiagnosticArray:
-    """The statuses under one header stamp."""
-    msg = DiagnosticArray(status=list(statuses))
+def diagnostic_array(stamp: int, statuses: Sequence[Status]) -> DiagnosticArray:
+    """The statuses under one header stamp, as a message."""
+    msg = DiagnosticArray(status=[
+        DiagnosticStatus(level=s.level, name=s.name, message=s.message, hardware_id=s.hardware_id,
+                         values=[KeyValue(key=k, value=v) for k, v in s.values]) for s in statuses])
     msg.header.stamp = to_stamp(stamp)
     return msg
+
+
+def encode_diagnostic_array(stamp: int, statuses: Sequence[Status]) -> bytes:
+    """The CDR bytes (little endian) of ``diagnostic_array(stamp, statuses)``, written directly.
+
+    Some 200 key/value pairs a report: building the message objects and serializing them
+    took about 0.7 ms on the node's thread, ten times a second, against about a fifth of
+    that here. Every field is a string, a sequence length, a byte or the stamp, so 4-byte
+    alignment (relative to the end of the encapsulation header) is all CDR asks for.
+    """
+    out = bytearray(b"\x00\x01\x00\x00")
+    sec, nanosec = divmod(stamp, _NS)
+    out += _STAMP_EMPTY_FRAME.pack(sec, nanosec, 1, 0, len(statuses))  # the header's frame_id is ''
+    for status in statuses:
+        out += status.level
+        for text in (status.name, status.message, status.hardware_id):
+            _cdr_string(out, text)
+        _cdr_align(out)
+        out += _UINT32.pack(len(status.values))
+        for key, value in status.values:
+            _cdr_string(out, key)
+            _cdr_string(out, value)
+    return bytes(out)
+
+
+_UINT32 = struct.Struct("<I")
+#: stamp (sec, nanosec), frame_id (length 1, the NUL, three bytes of padding), the status count
+_STAMP_EMPTY_FRAME = struct.Struct("<iIIB3xI")
+
+
+def _cdr_align(out: bytearray) -> None:
+    out += b"\x00" * (-(len(out) - 4) % 4)
+
+
+def _cdr_string(out: bytearray, text: str) -> None:
+    data = text.encode("utf-8")
+    _cdr_align(out)
+    out += _UINT32.pack(len(data) + 1)
+    out += data
+    out.append(0)
 
 
 def diagnostic_values(status: DiagnosticStatus) -> dict[str, str]:

@@ -258,12 +258,12 @@ class TireTerrainNode(Node):
         began = time.perf_counter()
         now = self._now_ns()
         writer = self._recorder.writer
-        msg = self._diagnostics.array(now, {
+        data = m.encode_diagnostic_array(now, self._diagnostics.statuses(now, {
             "rate_hz": self._cfg.rate_hz, "clock": "sim" if self._sim_time() else "system",
             "recording": "" if writer is None else str(writer.path),
-            "recorded_messages": 0 if writer is None else writer.message_count})
-        self._diag_pub.publish(msg)
-        self._recorder.write(self._diag_pub.topic_name, msg, now)
+            "recorded_messages": 0 if writer is None else writer.message_count}))
+        self._diag_pub.publish(data)
+        self._recorder.write_raw(self._diag_pub.topic_name, data, now)
         if self._cfg.markers:
             if self._marker_pub is None:
                 self._marker_pub = self.create_publisher(MarkerArray, "~/spoke_markers", OUTPUT_QOS)
