@@ -55,6 +55,7 @@ def test_installed_executable_starts_the_node(workspace: Path, ros: RosClient, d
     env = {**os.environ, "ROS_DOMAIN_ID": str(domain_id), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
            "AMENT_PREFIX_PATH": f"{prefix}{os.pathsep}{sys.prefix}", "PYTHONPATH": str(site),
            "PYTHONUNBUFFERED": "1"}
+    env.pop("FASTRTPS_DEFAULT_PROFILES_FILE", None)
     where = subprocess.run([sys.executable, "-c", "import tire_terrain_ros; print(tire_terrain_ros.__file__)"],
                            env=env, cwd=tmp_path, capture_output=True, text=True, check=True).stdout
     assert Path(where.strip()).is_relative_to(prefix), where  # the node below runs the installed copy
@@ -71,4 +72,8 @@ def test_installed_executable_starts_the_node(workspace: Path, ros: RosClient, d
         proc.send_signal(2)
         code = proc.wait(15)
         log.close()
-    assert code == 0, (tmp_path / "node.log").read_text()
+    text = (tmp_path / "node.log").read_text()
+    assert code == 0, text
+    installed = next(prefix.rglob("fastdds_writers.xml"))  # the writer profile ships and is read without error
+    assert f"Fast DDS profiles from {installed}" in text, text
+    assert "XMLPARSER" not in text, text
