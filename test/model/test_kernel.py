@@ -14,6 +14,7 @@ from tire_terrain_ros.model import INF, KinematicsError, ParameterError, SpokeWh
 from tire_terrain_ros.model.effects import Effects
 from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.kernel.layout import LEDGER, SPOKE_STATE
+from tire_terrain_ros.model.loading import load_deflection
 
 from ..conftest import REPO_ROOT
 
@@ -332,3 +333,46 @@ def test_steady_pass_with_parameter_arrays_agrees(monkeypatch):
     for name in STEADY_FIELDS:
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=1e-12,
                                    atol=1e-12 * float(np.abs(ref.load_n).max()), err_msg=name)
+
+
+@settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+@given(data=st.data())
+def test_vertical_loading_through_the_kernel_agrees(data):
+    """The compiled pressing pass against NumPy's load_deflection, one random parameter set (variant, effects)
+    over a range of deflections: load and horizontal force to 1e-12 of the largest load, slip shares exactly."""
+    import os
+
+    params = data.draw(tyres(360))
+    delta = np.array([0.005, 0.02, 0.06, 0.12, 0.3]) * params.radius_m
+    results = {}
+    old = os.environ.get("TIRE_TERRAIN_BACKEND")
+    try:
+        for backend in ("numpy", "numba"):
+            os.environ["TIRE_TERRAIN_BACKEND"] = backend
+            results[backend] = load_deflection(params, delta, n_points=301)
+    finally:
+        if old is None:
+            os.environ.pop("TIRE_TERRAIN_BACKEND", None)
+        else:
+            os.environ["TIRE_TERRAIN_BACKEND"] = old
+    ref, fast = results["numpy"], results["numba"]
+    scale = float(np.abs(ref.load_n).max())
+    assert scale > 0.0
+    for name in ("load_n", "net_pull_n"):
+        np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0.0, atol=1e-12 * scale, err_msg=name)
+    np.testing.assert_array_equal(fast.slip_share, ref.slip_share)
+
+
+def test_vertical_loading_with_parameter_arrays_agrees(monkeypatch):
+    """A pressing-curve fit's Jacobian call: parameter arrays broadcast against the deflections, one call."""
+    values = {"radius_m": 0.88, "k_w_par": np.array([5e5, 6e5, 7e5])[:, None], "k_w_perp": 1e6,
+              "k_f_par": 8e5, "k_f_perp": np.array([1.2e6, 1.5e6])[:, None, None], "mu": 0.6,
+              "effects.sinkage_exponent": 1.3}
+    delta = np.array([0.01, 0.03, 0.05, 0.08])
+    monkeypatch.setenv("TIRE_TERRAIN_BACKEND", "numpy")
+    ref = load_deflection(values, delta)
+    monkeypatch.setenv("TIRE_TERRAIN_BACKEND", "numba")
+    fast = load_deflection(values, delta)
+    assert fast.load_n.shape == ref.load_n.shape == (2, 3, 4)
+    np.testing.assert_allclose(fast.load_n, ref.load_n, rtol=1e-12)
+    np.testing.assert_array_equal(fast.slip_share, ref.slip_share)

@@ -6,17 +6,34 @@ vertically loaded spoke slips (the root manifold, eq. 3.45).
 """
 from __future__ import annotations
 
+import dataclasses
+import os
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .contact import compliances, effective_stiffness
+from .kernel import kernels, resolve_backend
+from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
 from .params import TireParams
 
 Array = NDArray[np.float64]
+
+
+def compiled_passes() -> ModuleType | None:
+    """The compiled kernels' module for the steady and pressing passes, or None (NumPy: Numba missing or
+    ``TIRE_TERRAIN_BACKEND=numpy``)."""
+    return kernels() if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) == "numba" else None
+
+
+def law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:
+    """The shapes of a law's parameter arrays (they broadcast against the operating points)."""
+    return [np.shape(getattr(law, f.name)) for f in dataclasses.fields(law)
+            if isinstance(getattr(law, f.name), np.ndarray)]
 
 
 @dataclass(frozen=True)
@@ -39,8 +56,22 @@ def load_deflection(params: TireParams | Mapping[str, ArrayLike], deflection_m: 
     non-linear terrain spring of the sinkage exponent too (its bounds move away from
     P monotonically with the depth), and the grousers' friction counts. Effects of
     unloading or slip (rut, digging) do not act in a first pressing.
+
+    Runs through the compiled kernel where Numba is there (``TIRE_TERRAIN_BACKEND``, as
+    the steady pass), else in NumPy: the same operations, point by point.
     """
     delta = np.asarray(deflection_m, dtype=float)
+    compiled = compiled_passes()
+    if compiled is not None:
+        law = SpokeLaw.build([params], 1.0) if isinstance(params, TireParams) else SpokeLaw.from_arrays(params)
+        shape = np.broadcast_shapes(delta.shape, *law_shapes(law))
+        delta = np.broadcast_to(delta, shape)
+        radius = np.broadcast_to(law.radius, shape)
+        if np.any(~(delta > 0.0)) or np.any(delta >= radius):
+            raise ValueError(f"deflection_m must be in (0, R): got {np.unique(delta)[:5]}")
+        sums = compiled.pressing_sums(law, shape, delta, n_points)
+        return LoadDeflection(deflection_m=np.asarray(delta), load_n=sums["load"], slip_share=sums["slip_share"],
+                              net_pull_n=sums["pull"])
     if isinstance(params, TireParams):
         law = SpokeLaw.build([params], 1.0)
         shape = delta.shape

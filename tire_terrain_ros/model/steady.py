@@ -10,20 +10,16 @@ parameter sets for a Jacobian) is one call.
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass
-from types import ModuleType
 from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .effects import side_wedge_force
-from .kernel import kernels, resolve_backend
-from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
-from .loading import (LoadDeflection, critical_mu_of_angle, load_deflection, load_deflection_all_stick,
-                      load_deflection_rigid_tyre, slip_band)
+from .loading import (LoadDeflection, compiled_passes, critical_mu_of_angle, law_shapes, load_deflection,
+                      load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
 from .locked import locked_anchor, locked_penetration
 from .params import TireParams
 from .soil import wedge_direction, wedge_resistance
@@ -102,21 +98,10 @@ class SteadyRolling:
             return np.where(self.side_force_n != 0.0, -self.aligning_moment_nm / self.side_force_n, np.nan)
 
 
-def _compiled() -> ModuleType | None:
-    """The compiled kernels' module for the steady pass, or None (NumPy: Numba missing or
-    ``TIRE_TERRAIN_BACKEND=numpy``)."""
-    return kernels() if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) == "numba" else None
-
-
 def _law(params: TireParams | Mapping[str, ArrayLike]) -> SpokeLaw:
     if isinstance(params, TireParams):
         return SpokeLaw.build([params], 1.0)
     return SpokeLaw.from_arrays(params)
-
-
-def _law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:
-    return [np.shape(getattr(law, f.name)) for f in dataclasses.fields(law)
-            if isinstance(getattr(law, f.name), np.ndarray)]
 
 
 def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike, slip: ArrayLike,
@@ -214,7 +199,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     omega = np.asarray(spin_rate_rad_s, dtype=float)
     locked_travel = np.asarray(locked_travel_m, dtype=float)
     shape = np.broadcast_shapes(delta.shape, slip.shape, omega.shape, locked_travel.shape, np.shape(travel),
-                                np.shape(travel_y), np.shape(alpha), *_law_shapes(law))
+                                np.shape(travel_y), np.shape(alpha), *law_shapes(law))
     radius = np.broadcast_to(law.radius, shape)
     delta, slip, omega, travel, travel_y, locked, alpha = (np.broadcast_to(np.asarray(a), shape) for a in (
         delta, slip, omega, travel, travel_y, locked, alpha))
@@ -230,7 +215,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     weights = np.full(n, 1.0)
     weights[[0, -1]] = 0.5
 
-    compiled = None if lateral or locked.any() else _compiled()
+    compiled = None if lateral or locked.any() else compiled_passes()
     if compiled is not None:  # the planar rolling pass, compiled (the same operations, point by point)
         sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
         return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, sums["load"],

@@ -8,6 +8,10 @@ rate friction, grousers through mu), damping, the soil wedge's sinkage, and the
 integrals of force, torque and the losses. The operating points (and parameter
 sets, one row of ``coef`` each) are independent; the outer loop runs over them.
 The final forms (bulldozing, the wedges, powers) stay in NumPy in the caller.
+
+:func:`pressing_pass` is ``loading.load_deflection`` point by point: the wheel
+lowered without rotation, each spoke projected from its onset point onto the
+friction bounds at its final penetration.
 """
 from __future__ import annotations
 
@@ -18,6 +22,8 @@ from numba import njit
 from .law import (_OPTS, C1, C2, COUPLE, MU, R, SF_PAR, SF_PERP, SHEAR_L, RATE_C, RATE_REF, effective_penetration,
                   resolve)
 
+#: Rows of :func:`pressing_pass`'s output, per deflection.
+PRESSING_OUTPUTS = ("load", "pull", "slip_share")
 #: Rows of the kernel's output, per operating point.
 OUTPUTS = ("load", "pull", "torque", "loss", "terrain", "stick", "contact_steps", "damping_power", "sinkage")
 
@@ -113,3 +119,35 @@ def steady_pass(coef, flags, delta, travel, omega, n_points, out):
             torque += w_j * tau
         out[0, p], out[1, p], out[2, p], out[3, p], out[4, p] = load, pull, torque, loss, terrain
         out[5, p], out[6, p], out[7, p], out[8, p] = stick, contact_steps, damping_power, sinkage
+
+
+@njit(**_OPTS)
+def pressing_pass(coef, flags, delta, n_points, out):
+    """Fill ``out`` (len(PRESSING_OUTPUTS), P) for P deflections ``delta`` (1-D; ``coef`` (P, NCOEF), ``flags``
+    as the wheel kernel's): the load and horizontal force of the lowered wheel on the trapezoidal grid of
+    ``n_points`` angles over the patch, and the share of the grid's spokes in slip."""
+    nonlinear = flags[0] != 0
+    n = n_points
+    step = 2.0 / (n - 1)
+    for p in range(delta.size):
+        cf = coef[p]
+        radius = cf[R]
+        eta = radius - delta[p]
+        phi0 = math.acos(eta / radius)
+        load = pull = 0.0
+        slipping = 0
+        for j in range(n):
+            u = 1.0 if j == n - 1 else -1.0 + j * step
+            phi = phi0 * u
+            cos_phi, sin_phi = math.cos(phi), math.sin(phi)
+            pen = max(radius * cos_phi - eta, 0.0)
+            res = resolve(cf, nonlinear, cos_phi, sin_phi, pen, radius * sin_phi, pen > 0.0, cf[MU])
+            w = 0.5 if j == 0 or j == n - 1 else 1.0
+            load += w * res[3]
+            pull += w * res[2]
+            if abs(res[1]) > 1e-12 * radius:
+                slipping += 1
+        arc = 2.0 * phi0
+        out[0, p] = arc * load / (n - 1)
+        out[1, p] = arc * pull / (n - 1)
+        out[2, p] = slipping / n

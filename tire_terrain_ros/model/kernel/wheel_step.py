@@ -20,10 +20,10 @@ from ..wheel import SpokeWheels
 from .layout import FREE, LEDGER, NOT_FINITE, SPOKE_STATE
 from .law import COEFFICIENTS, FLAGS, NCOEF, NSCRATCH, OPTS, RESULT, plan_step
 from .steady import OUTPUTS as STEADY_OUTPUTS
-from .steady import steady_pass
+from .steady import PRESSING_OUTPUTS, pressing_pass, steady_pass
 from .step import step_wheels
 
-__all__ = ["NUMBA_VERSION", "CompiledStep", "steady_sums", "warm"]
+__all__ = ["NUMBA_VERSION", "CompiledStep", "pressing_sums", "steady_sums", "warm"]
 
 NUMBA_VERSION: str = numba.__version__
 
@@ -144,6 +144,19 @@ def steady_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, travel
     return {name: out[k].reshape(shape) for k, name in enumerate(STEADY_OUTPUTS)}
 
 
+def pressing_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, n_points: int) -> dict[str, np.ndarray]:
+    """The compiled vertical loading at every deflection of ``shape`` (``law``'s arrays broadcast to it):
+    load, horizontal force and slip share by name (:data:`~.steady.PRESSING_OUTPUTS`), each of ``shape``."""
+    size = int(np.prod(shape))
+    coef = np.empty((size, NCOEF))
+    for k, name in enumerate(COEFFICIENTS):
+        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    out = np.empty((len(PRESSING_OUTPUTS), size))
+    pressing_pass(coef, law_flags(law), np.ascontiguousarray(np.broadcast_to(delta, shape), dtype=float).reshape(-1),
+                  int(n_points), out)
+    return {name: out[k].reshape(shape) for k, name in enumerate(PRESSING_OUTPUTS)}
+
+
 def warm() -> None:
     """Compile (or load from the cache) the kernels with the types every step passes."""
     n, m = 1, 12
@@ -161,6 +174,7 @@ def warm() -> None:
         half = plan_step(coef, opts, trig, start, values, new, result)
     steady_pass(coef, np.zeros(len(FLAGS), dtype=np.int64), np.array([0.1]), np.array([0.9]), np.array([1.0]), 5,
                 np.empty((len(STEADY_OUTPUTS), 1)))
+    pressing_pass(coef, np.zeros(len(FLAGS), dtype=np.int64), np.array([0.1]), 5, np.empty((len(PRESSING_OUTPUTS), 1)))
     for lateral in (False, True):
         step_wheels(coef, np.zeros(len(FLAGS), dtype=np.int64), opts, start, new, 1, max(half, 1), lateral,
                     np.zeros((n, m), dtype=np.uint8), np.zeros((len(SPOKE_STATE), n, m)), np.zeros((len(LEDGER), n)),
