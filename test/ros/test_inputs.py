@@ -197,3 +197,32 @@ def test_the_lateral_speed_moves_the_hub_along_the_axle_and_stops_when_stale() -
     run_to(s, T0 + NS)  # stale after 0.1 s: y holds at about -0.02 m
     assert wheel.kin[7] == 0.0
     assert wheel.kin[6] == pytest.approx(-0.2 * 0.1, abs=0.2 * 2e-3)
+
+
+@pytest.mark.parametrize("height_topic", [True, False])
+def test_step_kinematics_are_the_held_inputs_moved_by_their_rates(height_topic: bool) -> None:
+    """kinematics() writes out _spin_at, _position_at and the freshness tests for speed: it must give the
+    same floats as they do, on random held states, receipt times (missing ones too) and step times."""
+    import random
+
+    cfg = rover(**{"wheel.height_topic": "wheel/hub_pose" if height_topic else ""})
+    w = stepper(cfg).wheels[0]
+    assert bool(w.cfg.height_topic) == height_topic
+    timeout, rng = w.limits.timeout_ns, random.Random(3)
+    for _ in range(200):
+        w.spin_rad, w.spin_rate_rad_s, w.vx_m_s, w.vy_m_s, w.vz_m_s = (rng.uniform(-5, 5) for _ in range(5))
+        w.x_m, w.height_m, w.y_m = rng.uniform(-3, 3), rng.uniform(0, 1), rng.uniform(-1, 1)
+        for kind in ("joint", "twist", "height"):
+            w.inputs[kind].received_ns = T0 + rng.randrange(-3 * timeout, timeout) if rng.random() < 0.8 else None
+        w.position_ref_ns = T0 + rng.randrange(-3 * timeout, timeout) if rng.random() < 0.8 else None
+        for _ in range(10):
+            t, dt = T0 + rng.randrange(-timeout, 4 * timeout), rng.choice([1e-3, 5e-4, 2e-2])
+            joint, twist, height = (w.inputs[k].fresh(t, timeout) for k in ("joint", "twist", "height"))
+            vx, vy, vz = (w.vx_m_s, w.vy_m_s, w.vz_m_s) if twist else (0.0, 0.0, 0.0)
+            if height_topic:
+                x, z = w._position_at(t)
+                vx, vz = (vx, vz) if height else (0.0, 0.0)
+            else:
+                x, z = w.x_m + vx * dt, w.height_m + vz * dt
+            expected = (x, z, vx, vz, w._spin_at(t), w.spin_rate_rad_s if joint else 0.0, w.y_m + vy * dt, vy)
+            assert w.kinematics(t, dt) == expected

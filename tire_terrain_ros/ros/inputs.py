@@ -145,19 +145,32 @@ class WheelInputs:
         return self.x_m + self.vx_m_s * since, self.height_m + self.vz_m_s * since
 
     def kinematics(self, t_ns: int, dt_s: float) -> tuple[float, ...]:
-        """(x, height, vx, vz, spin, spin rate, y, vy) at step time ``t_ns``, ``dt_s`` after the last step."""
+        """(x, height, vx, vz, spin, spin rate, y, vy) at step time ``t_ns``, ``dt_s`` after the last step.
+
+        :meth:`_spin_at`, :meth:`_position_at` and the freshness tests written out (the same operations):
+        this runs for every wheel on every step.
+        """
         timeout = self.limits.timeout_ns
-        spin_rate = self.spin_rate_rad_s if self.inputs["joint"].fresh(t_ns, timeout) else 0.0
-        moving = self.inputs["twist"].fresh(t_ns, timeout)
+        inputs = self.inputs
+        joint_ns, twist_ns = inputs["joint"].received_ns, inputs["twist"].received_ns
+        spin_rate = self.spin_rate_rad_s if joint_ns is not None and t_ns - joint_ns <= timeout else 0.0
+        moving = twist_ns is not None and t_ns - twist_ns <= timeout
         vx, vy, vz = (self.vx_m_s, self.vy_m_s, self.vz_m_s) if moving else (0.0, 0.0, 0.0)
         y = self.y_m + vy * dt_s
         if self.cfg.height_topic:
-            if not self.inputs["height"].fresh(t_ns, timeout):
+            height_ns = inputs["height"].received_ns
+            if height_ns is None or t_ns - height_ns > timeout:
                 vx = vz = 0.0
-            x, height = self._position_at(t_ns)
+            ref = self.position_ref_ns
+            if ref is None or twist_ns is None or height_ns is None:
+                since = 0.0
+            else:
+                since = (min(t_ns, twist_ns + timeout, height_ns + timeout) - ref) / _NS
+            x, height = self.x_m + self.vx_m_s * since, self.height_m + self.vz_m_s * since
         else:
             x, height = self.x_m + vx * dt_s, self.height_m + vz * dt_s
-        return x, height, vx, vz, self._spin_at(t_ns), spin_rate, y, vy
+        held = 0.0 if joint_ns is None else (min(t_ns, joint_ns + timeout) - joint_ns) / _NS
+        return x, height, vx, vz, self.spin_rad + self.spin_rate_rad_s * held, spin_rate, y, vy
 
     def commit(self, kin: tuple[float, ...]) -> None:
         """The kinematics the model was stepped to."""
