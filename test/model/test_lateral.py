@@ -469,19 +469,22 @@ def test_side_wall_wedge_on_the_planar_path_is_not_summed_over_steps(backend):
 
 def test_contact_spokes_are_the_full_arrays_at_the_spokes_in_contact():
     """One wheel's contact spokes, anchors and forces equal spoke_points/spoke_force_n/spoke_force_y_n there,
-    for wheels in different states (one planar and free of side force, one cornering, one lifted clear)."""
-    w = SpokeWheels(tractor(), 3)
+    for wheels in different states: planar, cornering, lifted clear, and one whose patch ends centred on
+    spoke 0 (its contact window wraps past the last spoke)."""
+    w = SpokeWheels(tractor(), 4)
     r = w.params[0].radius_m
-    height = np.array([r - 0.03, r - 0.04, r + 0.05])
-    vx, omega, dt = 1.5, 4.0, 1e-3
-    vy = np.array([0.0, -vx * math.tan(math.radians(6.0)), 0.0])
-    x, y, spin = np.zeros(3), np.zeros(3), np.zeros(3)
-    for _ in range(300):
+    height = np.array([r - 0.03, r - 0.04, r + 0.05, r - 0.03])
+    vx, omega, dt, steps = 1.5, 4.0, 1e-3, 300
+    vy = np.array([0.0, -vx * math.tan(math.radians(6.0)), 0.0, 0.0])
+    x, y = np.zeros(4), np.zeros(4)
+    spin = np.array([0.0, 0.0, 0.0, -omega * dt * steps])
+    w.reset(x_m=x, height_m=height, spin_rad=spin, vx_m_s=vx, vz_m_s=0.0, spin_rate_rad_s=omega, y_m=y, vy_m_s=vy)
+    for _ in range(steps):
         x, y, spin = x + vx * dt, y + vy * dt, spin + omega * dt
         w.step(dt, x, height, vx, 0.0, spin, omega, y, vy)
     anchors = w.spoke_points(lateral=True)["anchor"]
     counts = []
-    for row in range(3):
+    for row in range(4):
         inside, anchor, force = w.contact_spokes(row)
         expected = np.flatnonzero(w.phase[row] != Phase.FREE)
         np.testing.assert_array_equal(inside, expected)
@@ -489,5 +492,7 @@ def test_contact_spokes_are_the_full_arrays_at_the_spokes_in_contact():
         np.testing.assert_array_equal(force[:, [0, 2]], w.spoke_force_n[row, expected])
         np.testing.assert_array_equal(force[:, 1], w.spoke_force_y_n[row, expected])
         counts.append(inside.size)
-    assert counts[0] > 0 and counts[1] > 0 and counts[2] == 0
+    assert counts[0] > 0 and counts[1] > 0 and counts[2] == 0 and counts[3] > 0
+    wrapped = w.contact_spokes(3)[0]
+    assert wrapped[0] == 0 and wrapped[-1] == w.n_spokes - 1  # the patch straddles spoke 0
     assert np.abs(w.contact_spokes(1)[2][:, 1]).max() > 0.0  # the cornering wheel's spokes carry side force
