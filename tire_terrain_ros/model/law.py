@@ -293,7 +293,8 @@ class SpokeLaw:
         slope_f = k11 + mu_k12
         slope_b = k11 - mu_k12
         mu_k22_pen = mu * k22_pen
-        if (slope_f * slope_b).min() > 0.0:  # a, b > 0 (their sum is 2 K11 > 0)
+        bounded = (slope_f * slope_b).min() > 0.0
+        if bounded:  # a, b > 0 (their sum is 2 K11 > 0)
             lo = tip_x - (mu_k22_pen + k12_pen) / slope_f
             hi = tip_x + (mu_k22_pen - k12_pen) / slope_b
         else:  # a or b <= 0: that side of the feasible set is open (MODEL.md)
@@ -311,7 +312,12 @@ class SpokeLaw:
         np.multiply(k22_pen - k12 * dx, contact, out=fz)
         np.multiply(e_held, contact, out=e_hold)
         np.multiply(fz * pen - fx * dx, 0.5, out=e_new)
-        return Resolved(anchor=np.where(contact, moved, anchor), slip=moved - anchor, fx=fx, fz=fz,
+        if bounded:
+            slip = moved - anchor
+        else:  # a locked spoke's unbounded stick holds its anchor at -inf: it does not slip
+            with np.errstate(invalid="ignore"):
+                slip = np.where(moved == anchor, 0.0, moved - anchor)
+        return Resolved(anchor=np.where(contact, moved, anchor), slip=slip, fx=fx, fz=fz,
                         e_held=e_hold, e_new=e_new)
 
     def terrain_solve(self, rhs: Array, slope: Array) -> tuple[Array, Array]:
@@ -341,9 +347,18 @@ class SpokeLaw:
         ``z`` is the normal compression of the terrain spring (s_f⊥ F_z when None:
         the eq. 3.6 couple of the linear law). ``anchor_z`` = -eta on the undisturbed
         surface, lower where a rut or excavation lies under the spoke.
+
+        An infinite anchor is a locked spoke's unbounded stick (:mod:`.locked`): with a stretch
+        dx -> inf the force is -(K11, K12) dx and the torque K12 (couple K11 - 1) dx², whose
+        bracket is negative (K11 <= k_f∥), so the torque is -sign(F_x) inf, the limit that
+        the terms above, inf - inf, cannot give.
         """
         if z is None:
-            return self.couple * fx * fz - anchor * fz + anchor_z * fx
+            if not np.isinf(anchor).any():
+                return self.couple * fx * fz - anchor * fz + anchor_z * fx
+            with np.errstate(invalid="ignore"):
+                tau = self.couple * fx * fz - anchor * fz + anchor_z * fx
+            return np.where(np.isinf(anchor), np.copysign(np.inf, -fx), tau)
         return (anchor_z - z) * fx - (anchor - self.sf_par * fx) * fz
 
     def torque_xz(self, fx: Array, fy: Array, fz: Array, anchor: Array, anchor_y: Array, anchor_z: Array | float,

@@ -3,7 +3,17 @@
 A locked wheel (omega = 0) dragged along a unit direction holds each spoke in contact at
 its friction bound against the drag, so a spoke's state follows from its angle and its
 penetration alone; the slip-sinkage effects under it follow the wheel's travel since it
-locked. Used by the steady pass (:mod:`.steady`) for the locked rows.
+locked. Used by the steady pass (:mod:`.steady`) for the locked rows and by the identification's
+vectorised locked pass.
+
+A spoke whose sliding slope along the drag is not positive, K11 + mu d_x K12 <= 0 (MODEL.md's
+a <= 0 for a forward drag, eq. 3.26: a tyre much softer circumferentially than radially, or
+spokes beyond 45 deg of a tyre softer radially), has no forward-slip bound: dragging its anchor
+back raises its normal force faster than its tangential one, so it sticks, and its stretch grows
+with the travel. Dragged for good, its stretch and its force are unbounded: the anchor is at
+-inf, the load +inf, the net pull -inf, and the torque +inf (:meth:`.law.SpokeLaw.torque`), the
+limits of a wheel dragged ever further (a test holds the time-stepped wheel to them). Out of
+contact it holds no stretch (C = P).
 """
 from __future__ import annotations
 
@@ -14,6 +24,9 @@ from .contact import effective_stiffness
 from .law import SpokeLaw
 
 Array = NDArray[np.float64]
+
+#: Fixed-point steps of a locked spoke's dig (a deeper dig lowers its bound).
+DIG_STEPS = 6
 
 
 def locked_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array, travel_m: Array,
@@ -27,11 +40,11 @@ def locked_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array
     mu = law.friction(np.inf, tip_speed) if law.shear or law.rate else law.mu
     tip_x = law.radius * sin_phi
     slip_travel = np.broadcast_to(travel_m, np.shape(geo))
-    for _ in range(6):
+    for _ in range(DIG_STEPS):
         pen = np.maximum(geo - law.dug(slip_travel), 0.0)
         lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        with np.errstate(invalid="ignore"):  # inf - finite stays inf
-            slip_travel = np.maximum(travel_m - (tip_x - lo), 0.0)
+        with np.errstate(invalid="ignore"):  # inf - finite stays inf; a spoke without a bound sticks: no dig
+            slip_travel = np.where(np.isneginf(lo), 0.0, np.maximum(travel_m - (tip_x - lo), 0.0))
     return np.maximum(geo - law.dug(slip_travel), 0.0)
 
 
@@ -41,12 +54,15 @@ def locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu:
     """Anchor (x, y) of a spoke in full slide against the unit drag direction: F_t = -mu F_z (drag_x, drag_y).
 
     From F_x = K12 pi - K11 dx = -mu d_x (K22 pi - K12 dx): dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12),
-    the planar forward-slip bound for d = (1, 0); then F_y = -mu F_z d_y = c_y / s_lat. With the
+    the planar forward-slip bound for d = (1, 0) (-inf where that bound does not exist and the spoke is in
+    contact: its stick stretch is unbounded); then F_y = -mu F_z d_y = c_y / s_lat. With the
     non-linear terrain spring (resolved in the plane first, :mod:`.law`), the planar bound at the
     friction mu |d_x| and the lateral force the disc leaves.
     """
     if not np.any(drag_y != 0.0):  # straight drag: the planar bound, operation for operation
         lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
+        if not law.nonlinear:  # a spoke without a forward-slip bound: unbounded stick in contact, none outside
+            lo = np.where(np.isneginf(lo) & ~(pen > 0.0), law.radius * sin_phi, lo)
         return lo, np.zeros(np.shape(lo))
     if law.nonlinear:
         lo, hi = law.bounds(cos_phi, sin_phi, pen, mu * np.abs(drag_x))

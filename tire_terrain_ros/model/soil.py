@@ -71,7 +71,8 @@ def wedge_resistance(sinkage_m: ArrayLike, radius_m: ArrayLike, tan_phi: ArrayLi
                      cohesion_n_m2: ArrayLike) -> Array:
     """Bekker's wedge resistance (½ + ½ tan phi cot alpha)(cohesion z + weight z²) [N], cos alpha = 1 - z/R.
 
-    ``weight_n_m3`` = b gamma K_gamma and ``cohesion_n_m2`` = 2 b c K_c; 0 for z <= 0.
+    ``weight_n_m3`` = b gamma K_gamma and ``cohesion_n_m2`` = 2 b c K_c; 0 for z <= 0. A term whose
+    coefficient is 0 adds nothing, also at the unbounded sinkage of a locked spoke's unbounded stick.
     """
     z = np.maximum(np.asarray(sinkage_m, dtype=float), 0.0)
     ratio = np.minimum(z / np.asarray(radius_m), 1.0)
@@ -79,7 +80,9 @@ def wedge_resistance(sinkage_m: ArrayLike, radius_m: ArrayLike, tan_phi: ArrayLi
     sin_a = np.sqrt(ratio * (2.0 - ratio))
     with np.errstate(divide="ignore", invalid="ignore"):
         factor = 0.5 + 0.5 * np.asarray(tan_phi) * cos_a / sin_a
-        return np.where(z > 0.0, factor * (np.asarray(cohesion_n_m2) * z + np.asarray(weight_n_m3) * z * z), 0.0)
+        cohesion = np.where(np.asarray(cohesion_n_m2) != 0.0, np.asarray(cohesion_n_m2) * z, 0.0)
+        weight = np.where(np.asarray(weight_n_m3) != 0.0, np.asarray(weight_n_m3) * z * z, 0.0)
+        return np.where(z > 0.0, factor * (cohesion + weight), 0.0)
 
 
 def wedge_direction(speed_m_s: ArrayLike) -> Array:

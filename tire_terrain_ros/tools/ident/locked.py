@@ -18,12 +18,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...model.law import SpokeLaw
+from ...model.locked import locked_anchor, locked_penetration
 from ...model.soil import wedge_direction, wedge_resistance
 
 Array = NDArray[np.float64]
-
-#: Fixed-point steps of the locked spoke's dig (a deeper dig lowers its bound), as the steady pass takes.
-DIG_STEPS = 6
 
 
 def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_rate_rad_s: ArrayLike,
@@ -62,7 +60,7 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
     tip_speed = radius * omega  # every spoke slides at the ground speed
     pen = geo
     if law.history:
-        pen = _dug_penetration(law, geo, cos_phi, sin_phi, travel_m, tip_speed)
+        pen = locked_penetration(law, geo, cos_phi, sin_phi, travel_m, tip_speed)
         inside = pen > 0.0
         inside[..., 0] = True
     else:  # in contact from entry until the first point (after entry) without penetration
@@ -70,8 +68,9 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
         held = np.logical_and.accumulate(np.concatenate([entry, pen[..., 1:-1] > 0.0], axis=-1), axis=-1)
         inside = np.concatenate([entry, held], axis=-1)
     mu = law.friction(np.inf if law.shear else None, tip_speed if law.rate else None)
-    anchor, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-    res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
+    anchor, _ = locked_anchor(law, cos_phi, sin_phi, pen, mu, 1.0, 0.0)
+    with np.errstate(invalid="ignore"):  # an unbounded stick's slip, -inf - -inf, is not used
+        res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
     fx, fz = res.fx, res.fz
     anchor_z = pen - radius * cos_phi if law.history else -eta
     tau = law.torque(fx, fz, res.anchor, anchor_z, res.z)
@@ -96,21 +95,3 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
     pull = pull - push
     return {"load": load, "fx": pull, "ty": torque, "gross_thrust": -torque / radius}
 
-
-def _dug_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array, travel_m: Array,
-                     tip_speed: Array) -> Array:
-    """Penetration under a locked spoke after ``travel_m`` since the wheel locked.
-
-    No unloading (no rut); its anchor slid by the travel less its lag behind the tip,
-    the stretch to the forward-slip bound, j = T - (tip - lo), and the dig follows j:
-    a fixed point, as a deeper dig lowers the bound.
-    """
-    mu = law.friction(np.inf, tip_speed) if law.shear or law.rate else law.mu
-    tip_x = law.radius * sin_phi
-    slip_travel = np.broadcast_to(travel_m, np.shape(geo))
-    for _ in range(DIG_STEPS):
-        pen = np.maximum(geo - law.dug(slip_travel), 0.0)
-        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        with np.errstate(invalid="ignore"):  # inf - finite stays inf
-            slip_travel = np.maximum(travel_m - (tip_x - lo), 0.0)
-    return np.maximum(geo - law.dug(slip_travel), 0.0)
