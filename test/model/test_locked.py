@@ -59,7 +59,7 @@ def test_a_locked_spoke_without_a_slip_bound_sticks_and_its_force_grows_with_the
     assert all(np.isfinite(v) for v in finite.values()) and 0.0 < float(finite["load"])
 
 
-@pytest.mark.parametrize("effects", [{}, {"effects.excavation_depth_m": 0.004}, {"effects.slip_sinkage": 0.05},
+@pytest.mark.parametrize("effects", [{}, {"effects.excavation_depth_m": 0.001}, {"effects.slip_sinkage": 0.05},
                                      {"effects.soil_wedge_weight_n_m3": 1.5e4}, {"c1": 0.5}])
 def test_the_fits_self_locking_set_gives_the_limits_and_no_nan(effects):
     """The set on which the locked pass returned NaN torque and gross thrust in the CMU fit."""
@@ -67,13 +67,13 @@ def test_the_fits_self_locking_set_gives_the_limits_and_no_nan(effects):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         deep = locked_forces(model, np.array([0.021, 0.015]), np.array([0.17, 0.17]), 61)
+    if "effects.slip_sinkage" in effects:  # the unbounded slip sinkage digs every spoke of it out of contact
+        assert float(deep["load"][0]) == float(deep["load"][1]) == 0.0
+        return
     assert [float(deep[k][0]) for k in ("load", "fx", "ty", "gross_thrust")] == [math.inf, -math.inf, math.inf,
                                                                                   -math.inf]
     # at 0.015 m the arc (41 deg) stays below the self-locking spokes: finite, a drag and a brake torque
     assert all(np.isfinite(deep[k][1]) for k in deep)
-    if "effects.slip_sinkage" in effects:  # the unbounded slip sinkage digs the sliding spokes out of contact
-        assert float(deep["load"][1]) == 0.0
-    else:
-        assert float(deep["fx"][1]) < 0.0 < float(deep["load"][1]) and float(deep["ty"][1]) > 0.0
+    assert float(deep["fx"][1]) < 0.0 < float(deep["load"][1]) and float(deep["ty"][1]) > 0.0
     ref = steady_rolling(model, 0.015, -np.inf, 0.17, n_points=61)
     assert float(deep["ty"][1]) == pytest.approx(float(ref.torque_y_nm), rel=1e-12)

@@ -12,9 +12,9 @@ energy balance of the wheel and of the steady pass: its work is booked
   a rigid wheel's spoke load goes as pi^n (:mod:`.law`).
 - ``plastic_ratio`` rho in [0, 1): terrain that does not recover; unloading from
   the deepest penetration leaves a permanent set rho x pi_max (compaction, rut).
-- ``slip_sinkage``: terrain dug away per metre of anchor slip (slip-sinkage) [m/m].
+- ``slip_sinkage``: terrain dug away per metre of the tip's path over the soil (slip-sinkage) [m/m].
 - ``excavation_depth_m`` D, ``excavation_scale_m`` L: saturating slip sinkage
-  (Lyasko 2010); a spoke's anchor slip travel j digs D (1 - exp(-j/L)) (:mod:`.soil`).
+  (Lyasko 2010); the path j of a spoke's tip over the soil digs D (1 - exp(-j/L)) (:mod:`.soil`).
 - ``bulldozing_n_m2``: soil pushed ahead of the wheel, a motion resistance
   c_b x deflection² on the hub against the direction of travel [N/m²].
 - ``soil_wedge_weight_n_m3``, ``soil_wedge_cohesion_n_m2``: Bekker's soil-wedge
@@ -83,9 +83,9 @@ FIELD_LIMITS: dict[str, tuple[float, float, bool, bool]] = {
 FIELD_DOCS: dict[str, str] = {
     "sinkage_exponent": "Bekker pressure-sinkage exponent n of the terrain's normal spring (1 = linear)",
     "plastic_ratio": "share of the deepest penetration that stays as a rut on unloading, in [0, 1)",
-    "slip_sinkage": "soil dug from under a spoke per metre of its slip travel [m/m], unbounded",
+    "slip_sinkage": "soil dug from under a spoke per metre of its tip's path over the soil [m/m], unbounded",
     "excavation_depth_m": "saturating slip sinkage: depth D a spoke's slip digs at most [m] (0 = off)",
-    "excavation_scale_m": "slip travel over which the excavation builds up, D (1 - exp(-j/L)) [m]",
+    "excavation_scale_m": "tip path over the soil over which the excavation builds up, D (1 - exp(-j/L)) [m]",
     "bulldozing_n_m2": "motion resistance c_b x deflection² on the hub [N/m²]",
     "soil_wedge_weight_n_m3": "Bekker soil wedge: b gamma K_gamma, the weight term times width [N/m³]",
     "soil_wedge_cohesion_n_m2": "Bekker soil wedge: 2 b c K_c, the cohesion term times width [N/m²]",

@@ -214,7 +214,7 @@ class SpokeLaw:
 
         Loading follows the geometric penetration; unloading from pen_max follows
         (pen - rho pen_max) / (1 - rho), so a share rho of the deepest sinkage stays
-        as a rut; slip digs the terrain by slip_sinkage x the anchor's slip travel j
+        as a rut; slip digs the terrain by slip_sinkage x the tip's path j over the soil
         and by the saturating excavation D (1 - exp(-j/L)) (:mod:`.soil`).
         The difference to ``pen`` is the depth of the anchor C below the undisturbed
         surface; the terrain takes F_z times its increase as work.
@@ -227,7 +227,7 @@ class SpokeLaw:
         return np.where(pen < pen_max, (pen - rho * pen_max) / (1.0 - rho), pen)
 
     def dug(self, slip_travel: Array) -> Array | float:
-        """Soil dug from under a spoke by its slip travel [m] (0 without slip-sinkage effects)."""
+        """Soil dug from under a spoke by its tip's path over the soil [m] (0 without slip-sinkage effects)."""
         depth: Array | float = 0.0
         if np.any(np.asarray(self.slip_sinkage) > 0.0):
             with np.errstate(invalid="ignore"):  # 0 x inf for a locked wheel's endless travel

@@ -3,7 +3,7 @@
 A locked wheel (omega = 0) dragged along a unit direction holds each spoke in contact at
 its friction bound against the drag, so a spoke's state follows from its angle and its
 penetration alone; the slip-sinkage effects under it follow the wheel's travel since it
-locked. Used by the steady pass (:mod:`.steady`) for the locked rows and by the identification's
+locked, the path its spokes' tips have made over the soil. Used by the steady pass (:mod:`.steady`) for the locked rows and by the identification's
 vectorised locked pass.
 
 A spoke whose sliding slope along the drag is not positive, K11 + mu d_x K12 <= 0 (MODEL.md's
@@ -25,27 +25,14 @@ from .law import SpokeLaw
 
 Array = NDArray[np.float64]
 
-#: Fixed-point steps of a locked spoke's dig (a deeper dig lowers its bound).
-DIG_STEPS = 6
-
-
-def locked_penetration(law: SpokeLaw, geo: Array, cos_phi: Array, sin_phi: Array, travel_m: Array,
-                        tip_speed: Array) -> Array:
+def locked_penetration(law: SpokeLaw, geo: Array, travel_m: Array) -> Array:
     """Penetration a locked wheel's spoke sees after ``travel_m`` of forward travel since it locked.
 
-    It does not unload (no rut), and its anchor slid by the travel less its lag behind
-    the tip, the spring's stretch to the forward-slip bound, j = T - (tip - lo): the
-    slip sinkage under it follows j (a fixed point: a deeper dig lowers the bound).
+    It does not unload (no rut), and its tip has moved over the soil by the whole travel,
+    which is the path the slip-sinkage effects dig by (Janosi's shear displacement j, as
+    for a rolling spoke): j = T, whether the spoke slides or sticks.
     """
-    mu = law.friction(np.inf, tip_speed) if law.shear or law.rate else law.mu
-    tip_x = law.radius * sin_phi
-    slip_travel = np.broadcast_to(travel_m, np.shape(geo))
-    for _ in range(DIG_STEPS):
-        pen = np.maximum(geo - law.dug(slip_travel), 0.0)
-        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        with np.errstate(invalid="ignore"):  # inf - finite stays inf; a spoke without a bound sticks: no dig
-            slip_travel = np.where(np.isneginf(lo), 0.0, np.maximum(travel_m - (tip_x - lo), 0.0))
-    return np.maximum(geo - law.dug(slip_travel), 0.0)
+    return np.maximum(geo - law.dug(np.broadcast_to(travel_m, np.shape(geo))), 0.0)
 
 
 

@@ -8,13 +8,20 @@ soil-vehicle mechanics", J. Terramechanics 47(1), 21-31) gives the sinkage of a
 slipping wheel as z = z0 (1 + i) / (1 - 0.5 i): it grows with the slip ratio i and
 stays finite, 4 z0, at full slip. Ding et al. (2011, J. Terramechanics 48(1),
 27-45) measured slip sinkage of planetary rover wheels in sand. The spoke model
-expresses that saturation per spoke, in the slip travel j of its anchor since
-contact onset: the soil dug from under it is
+expresses that saturation per spoke, in the path j its tip has made over the soil
+since contact onset (the shear displacement of Janosi and Hanamoto, 1961, and of
+Wong and Reece, 1967, j = R [(theta_f - theta) - (1 - s)(sin theta_f - sin theta)]
+for a rigid wheel): the soil dug from under it is
     h(j) = D (1 - exp(-j / L)),
-D the saturation depth [m] and L the slip travel over which it builds up [m]. A
-rolling wheel's spokes slip by a share of their patch arc that grows with |i|; a
-locked wheel's spokes slip by its whole forward travel, so a dragged locked wheel
-sinks by at most D more than it would without slip.
+D the saturation depth [m] and L the path over which it builds up [m]. The soil is
+carried away by the rim moving over it, whether the terrain spring holds the
+motion (stick) or the anchor slides: digging by the anchor's slide alone leaves
+a soft terrain spring with a high friction limit (the CMU fit's) with no slide in
+rolling, and so no slip sinkage at any rolling slip. A rolling wheel's tip path
+grows with |s| = |1 - U/(R omega)| (about |s| times the arc: 0.9 arcs at i = 0.9,
+2.3 when braking at i = -0.7); a locked wheel's tips move over the soil by its
+whole forward travel, so a dragged locked wheel sinks by at most D more than it
+would without slip.
 
 Soil wedge (bulldozing). Bekker's (1969, Introduction to Terrain-Vehicle
 Systems) resistance of the soil wedge pushed ahead of a wheel of sinkage z and
@@ -50,7 +57,7 @@ WEDGE_REST_SPEED_M_S = 1e-3
 
 
 def excavation_depth(slip_travel_m: ArrayLike, depth_m: ArrayLike, scale_m: ArrayLike) -> Array:
-    """Soil dug from under a spoke after a slip travel j: D (1 - exp(-j / L)) [m]."""
+    """Soil dug from under a spoke after its tip's path j over the soil: D (1 - exp(-j / L)) [m]."""
     return -np.asarray(depth_m) * np.expm1(-np.asarray(slip_travel_m) / np.asarray(scale_m))
 
 

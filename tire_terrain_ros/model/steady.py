@@ -131,7 +131,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
     |alpha| < pi/2 for a rolling wheel. ``slip = -inf`` is the locked wheel
     (omega = 0) dragged along (cos alpha, -sin alpha), any |alpha| <= pi/2; then
     ``spin_rate_rad_s`` is read as its ground speed / R. Every spoke of a locked
-    wheel slides against the drag, and its slip travel is the wheel's travel since
+    wheel slides against the drag, and its tip's path over the soil is the wheel's travel since
     it locked, ``locked_travel_m`` (inf: dragged for good), which sets the
     slip-sinkage effects under it: the saturating excavation reaches its depth D,
     the unbounded slip sinkage digs the wheel out of contact. Damping, bulldozing
@@ -264,8 +264,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
         if law.history:
             pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel), 0.0)
             if locked.any():
-                pen = np.where(locked, locked_penetration(law, geo, cos_phi, sin_phi, locked_travel, tip_speed=(
-                    radius * omega)), pen)
+                pen = np.where(locked, locked_penetration(law, geo, locked_travel), pen)
         if j > 0 and law.history:
             # a rolling spoke dug or rutted out of contact touches again where the surface under it rises
             # above its tip (C = P there); a locked wheel's spokes are each their own: in contact where pen > 0
@@ -278,8 +277,8 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
             inside = np.where(locked, pen > 0.0, inside | onset)
         if history:
             along = radius * travel * dphi + radius * (sin_phi - prev_sin)
-            shear_travel = shear_travel + (np.hypot(along, radius * travel_y * dphi) if lateral
-                                           else np.abs(along)) * inside
+            tip_path = (np.hypot(along, radius * travel_y * dphi) if lateral else np.abs(along)) * inside
+            shear_travel = shear_travel + tip_path
         tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
         sliding_speed = np.where(locked, tip_speed, np.hypot(tip_speed, radius * omega * travel_y)) if lateral \
             else tip_speed
@@ -332,7 +331,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
             damping_power += weights[j] * dphi * -(fdx * vpx + fdz * vpz)
         if history:
             pen_max = np.maximum(pen_max, geo)
-            slip_travel = slip_travel + (np.hypot(res.slip, slip_y) if lateral else np.abs(res.slip))
+            slip_travel = slip_travel + tip_path  # the tip's path over the soil digs (Janosi's j)
             prev_sin = sin_phi
         inside = inside & ~leaving
         w_j = weights[j] * dphi

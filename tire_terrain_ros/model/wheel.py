@@ -106,8 +106,8 @@ class SpokeWheels:
         self.phase = np.zeros((n, m), dtype=np.uint8)
         # per-spoke state, views of one block (the compiled step takes it in one argument):
         # anchor_x_m, anchor_y_m: C relative to the hub [m], along the heading and the axle (0 for free spokes);
-        # spoke_energy_j; pen_max_m: deepest penetration of the contact so far; slip_travel_m: anchor slip
-        # since onset; shear_travel_m: tip travel over the ground since onset; spring_fx_n, spring_fz_n: spring
+        # spoke_energy_j; pen_max_m: deepest penetration of the contact so far; slip_travel_m: tip path over the soil
+        # while over the spoke's dig (what slip sinkage digs by); shear_travel_m: tip travel over the ground since onset; spring_fx_n, spring_fz_n: spring
         # force at the last substep (slip and terrain work); depth_m: depth of the anchor below the undisturbed
         # surface; pen_m: penetration the springs saw at the last substep
         self._state = np.zeros((len(SPOKE_STATE), n, m))

@@ -159,8 +159,8 @@ class ContactWindow:
             speed = norm(speed, kin[7][:, None])  # the tip's sliding speed over the ground
         if self.history:
             tip_move = dx_hub + radius * (sin_phi - prev_sin)
-            self.shear_travel = self.shear_travel + (norm(tip_move, dy_hub) if lateral
-                                                     else np.abs(tip_move)) * contact
+            tip_path = (norm(tip_move, dy_hub) if lateral else np.abs(tip_move)) * contact
+            self.shear_travel = self.shear_travel + tip_path
             mu = law.friction(self.shear_travel, speed)
         elif law.rate:
             mu = law.friction(None, speed)
@@ -203,9 +203,8 @@ class ContactWindow:
             self.spring_fz, self.depth = res.fz.copy(), depth
         if self.history:  # the rut stays under a spoke until its tip is above the surface
             over = geo > 0.0
-            slipped = norm(res.slip, res.slip_y) if lateral else np.abs(res.slip)
             self.pen_max = np.where(over, np.where(contact, np.maximum(self.pen_max, geo), self.pen_max), 0.0)
-            self.slip_travel = np.where(over, self.slip_travel + slipped * contact, 0.0)
+            self.slip_travel = np.where(over, self.slip_travel + tip_path, 0.0)  # the tip's path over the soil
             self.shear_travel = self.shear_travel * contact
         if last:
             tol = 1e-12 * w._radius_w.max()

@@ -104,7 +104,7 @@ def steady_pass(coef, flags, delta, travel, omega, n_points, out):
                 damping_power += w_j * -(fdx * vpx + fdz * vpz)
             if history:
                 pen_max = max(pen_max, geo)
-                slip_travel = slip_travel + abs(slip)
+                slip_travel = slip_travel + abs(along) * (1.0 if inside else 0.0)  # the tip's path over the soil
                 prev_sin = sin_phi
             if leaving:
                 inside = False

@@ -162,6 +162,7 @@ def step_wheels(coef, flags, opts, start, new, n_sub, half, lateral, phase, stat
                 speed = vx - radius * omega * cos_phi if rate else 0.0
                 if lateral and rate:
                     speed = math.sqrt(speed * speed + vy * vy)  # the tip's sliding speed over the ground
+                travel = 0.0
                 if history:
                     tip_move = dx_hub + radius * (sin_phi - prev_sin)
                     travel = math.sqrt(tip_move * tip_move + dy_hub * dy_hub) if lateral else abs(tip_move)
@@ -234,8 +235,7 @@ def step_wheels(coef, flags, opts, start, new, n_sub, half, lateral, phase, stat
                     if geo > 0.0:
                         if contact:
                             pen_max_a[i, s] = max(pen_max_a[i, s], geo)
-                        slipped = math.sqrt(slip * slip + slip_y * slip_y) if lateral else abs(slip)
-                        slip_travel_a[i, s] = slip_travel_a[i, s] + slipped * on
+                        slip_travel_a[i, s] = slip_travel_a[i, s] + travel * on  # the tip's path over the soil
                     else:
                         pen_max_a[i, s] = 0.0
                         slip_travel_a[i, s] = 0.0

@@ -60,7 +60,7 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
     tip_speed = radius * omega  # every spoke slides at the ground speed
     pen = geo
     if law.history:
-        pen = locked_penetration(law, geo, cos_phi, sin_phi, travel_m, tip_speed)
+        pen = locked_penetration(law, geo, travel_m)
         inside = pen > 0.0
         inside[..., 0] = True
     else:  # in contact from entry until the first point (after entry) without penetration
