@@ -10,20 +10,16 @@ parameter sets for a Jacobian) is one call.
 from __future__ import annotations
 
 import dataclasses
-import os
 from dataclasses import dataclass
-from types import ModuleType
 from typing import Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .effects import side_wedge_force
-from .kernel import kernels, resolve_backend
-from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
-from .loading import (LoadDeflection, critical_mu_of_angle, load_deflection, load_deflection_all_stick,
-                      load_deflection_rigid_tyre, slip_band)
+from .loading import (LoadDeflection, compiled_passes, critical_mu_of_angle, law_shapes, load_deflection,
+                      load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
 from .locked import locked_anchor, locked_penetration
 from .params import TireParams
 from .soil import wedge_direction, wedge_resistance
@@ -102,21 +98,10 @@ class SteadyRolling:
             return np.where(self.side_force_n != 0.0, -self.aligning_moment_nm / self.side_force_n, np.nan)
 
 
-def _compiled() -> ModuleType | None:
-    """The compiled kernels' module for the steady pass, or None (NumPy: Numba missing or
-    ``TIRE_TERRAIN_BACKEND=numpy``)."""
-    return kernels() if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) == "numba" else None
-
-
 def _law(params: TireParams | Mapping[str, ArrayLike]) -> SpokeLaw:
     if isinstance(params, TireParams):
         return SpokeLaw.build([params], 1.0)
     return SpokeLaw.from_arrays(params)
-
-
-def _law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:
-    return [np.shape(getattr(law, f.name)) for f in dataclasses.fields(law)
-            if isinstance(getattr(law, f.name), np.ndarray)]
 
 
 def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: ArrayLike, slip: ArrayLike,
@@ -131,7 +116,7 @@ def steady_rolling(params: TireParams | Mapping[str, ArrayLike], deflection_m: A
     |alpha| < pi/2 for a rolling wheel. ``slip = -inf`` is the locked wheel
     (omega = 0) dragged along (cos alpha, -sin alpha), any |alpha| <= pi/2; then
     ``spin_rate_rad_s`` is read as its ground speed / R. Every spoke of a locked
-    wheel slides against the drag, and its slip travel is the wheel's travel since
+    wheel slides against the drag, and its tip's path over the soil is the wheel's travel since
     it locked, ``locked_travel_m`` (inf: dragged for good), which sets the
     slip-sinkage effects under it: the saturating excavation reaches its depth D,
     the unbounded slip sinkage digs the wheel out of contact. Damping, bulldozing
@@ -214,7 +199,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     omega = np.asarray(spin_rate_rad_s, dtype=float)
     locked_travel = np.asarray(locked_travel_m, dtype=float)
     shape = np.broadcast_shapes(delta.shape, slip.shape, omega.shape, locked_travel.shape, np.shape(travel),
-                                np.shape(travel_y), np.shape(alpha), *_law_shapes(law))
+                                np.shape(travel_y), np.shape(alpha), *law_shapes(law))
     radius = np.broadcast_to(law.radius, shape)
     delta, slip, omega, travel, travel_y, locked, alpha = (np.broadcast_to(np.asarray(a), shape) for a in (
         delta, slip, omega, travel, travel_y, locked, alpha))
@@ -230,7 +215,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     weights = np.full(n, 1.0)
     weights[[0, -1]] = 0.5
 
-    compiled = None if lateral or locked.any() else _compiled()
+    compiled = None if lateral or locked.any() else compiled_passes()
     if compiled is not None:  # the planar rolling pass, compiled (the same operations, point by point)
         sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
         return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, sums["load"],
@@ -264,8 +249,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
         if law.history:
             pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel), 0.0)
             if locked.any():
-                pen = np.where(locked, locked_penetration(law, geo, cos_phi, sin_phi, locked_travel, tip_speed=(
-                    radius * omega)), pen)
+                pen = np.where(locked, locked_penetration(law, geo, locked_travel), pen)
         if j > 0 and law.history:
             # a rolling spoke dug or rutted out of contact touches again where the surface under it rises
             # above its tip (C = P there); a locked wheel's spokes are each their own: in contact where pen > 0
@@ -278,8 +262,8 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
             inside = np.where(locked, pen > 0.0, inside | onset)
         if history:
             along = radius * travel * dphi + radius * (sin_phi - prev_sin)
-            shear_travel = shear_travel + (np.hypot(along, radius * travel_y * dphi) if lateral
-                                           else np.abs(along)) * inside
+            tip_path = (np.hypot(along, radius * travel_y * dphi) if lateral else np.abs(along)) * inside
+            shear_travel = shear_travel + tip_path
         tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
         sliding_speed = np.where(locked, tip_speed, np.hypot(tip_speed, radius * omega * travel_y)) if lateral \
             else tip_speed
@@ -332,7 +316,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
             damping_power += weights[j] * dphi * -(fdx * vpx + fdz * vpz)
         if history:
             pen_max = np.maximum(pen_max, geo)
-            slip_travel = slip_travel + (np.hypot(res.slip, slip_y) if lateral else np.abs(res.slip))
+            slip_travel = slip_travel + tip_path  # the tip's path over the soil digs (Janosi's j)
             prev_sin = sin_phi
         inside = inside & ~leaving
         w_j = weights[j] * dphi

@@ -106,8 +106,8 @@ class SpokeWheels:
         self.phase = np.zeros((n, m), dtype=np.uint8)
         # per-spoke state, views of one block (the compiled step takes it in one argument):
         # anchor_x_m, anchor_y_m: C relative to the hub [m], along the heading and the axle (0 for free spokes);
-        # spoke_energy_j; pen_max_m: deepest penetration of the contact so far; slip_travel_m: anchor slip
-        # since onset; shear_travel_m: tip travel over the ground since onset; spring_fx_n, spring_fz_n: spring
+        # spoke_energy_j; pen_max_m: deepest penetration of the contact so far; slip_travel_m: tip path over the soil
+        # while over the spoke's dig (what slip sinkage digs by); shear_travel_m: tip travel over the ground since onset; spring_fx_n, spring_fz_n: spring
         # force at the last substep (slip and terrain work); depth_m: depth of the anchor below the undisturbed
         # surface; pen_m: penetration the springs saw at the last substep
         self._state = np.zeros((len(SPOKE_STATE), n, m))
@@ -212,7 +212,9 @@ class SpokeWheels:
 
     def phase_counts(self) -> NDArray[np.int64]:
         """(N, 5) spokes per phase, columns in :class:`Phase` order."""
-        return np.stack([(self.phase == p).sum(axis=1) for p in Phase], axis=1)
+        n, kinds = self.n_wheels, len(Phase)  # one pass: codes offset per wheel, then counted
+        codes = self.phase + (kinds * np.arange(n, dtype=np.intp))[:, None]
+        return np.bincount(codes.ravel(), minlength=kinds * n).reshape(n, kinds)
 
     def contact_arc_rad(self) -> Array:
         """Arc of circumference in contact per wheel [rad]."""
@@ -239,6 +241,26 @@ class SpokeWheels:
         """(N, M) spoke angles from the downward vertical, wrapped to (-pi, pi] [rad]."""
         phi = 2.0 * np.pi * np.arange(self.n_spokes)[None, :] / self.n_spokes - self._kin[4][:, None]
         return np.angle(np.exp(1j * phi))
+
+    def contact_spokes(self, row: int) -> tuple[NDArray[np.intp], Array, Array]:
+        """Wheel ``row``'s spokes in contact: their indices, their (k, 3) anchors C relative to the
+        hub (x, y, z) [m] and the (k, 3) forces of the terrain on them (x, y, z) [N].
+
+        The values of ``spoke_points(lateral=True)["anchor"]``, ``spoke_force_n`` and
+        ``spoke_force_y_n`` at those spokes, for one wheel, without building every spoke of
+        every wheel (a spoke cloud needs only these, 100 times a second per wheel).
+        """
+        inside = np.flatnonzero(self.phase[row] != Phase.FREE)
+        win = self._win_idx[row]
+        fx, _, _, anchor_z = self._win_spring
+        height = np.full(self.n_spokes, -self._kin[1][row])
+        height[win] = np.broadcast_to(anchor_z, np.shape(fx))[row]
+        force = np.zeros((self.n_spokes, 3))
+        force[win, 0], force[win, 2] = self._win_force[0][row], self._win_force[1][row]
+        if self._win_force[2] is not None:
+            force[win, 1] = self._win_force[2][row]
+        anchor = np.stack([self.anchor_x_m[row, inside], self.anchor_y_m[row, inside], height[inside]], axis=1)
+        return inside, anchor, force[inside]
 
     def spoke_points(self, lateral: bool = False) -> dict[str, Array]:
         """(N, M, 2) points of every spoke relative to the hub, (x, z) [m]: the tip P, the
