@@ -70,6 +70,7 @@ from .recorder import Recorder
 from .spin import run
 from .step_loop import StepLoop, Throttle, WheelPorts
 from .stepper import Stepper
+from .wake_latency import PM_QOS_PATH, WakeLatency
 
 if TYPE_CHECKING:  # typing.Unpack is new in Python 3.11; the package runs on 3.10
     from typing import Unpack
@@ -117,6 +118,16 @@ class TireTerrainNode(Node):
         super().__init__(NODE_NAME, automatically_declare_parameters_from_overrides=True, **kwargs)
         self._declared = set(declare(self))
         cfg = self._cfg = read_config(self._values())
+        self._wake = WakeLatency()
+        if cfg.cpu_wake_latency_us >= 0:
+            try:
+                self._wake.hold(cfg.cpu_wake_latency_us)
+            except OSError as exc:
+                self.get_logger().warning(f"cpu_wake_latency_us {cfg.cpu_wake_latency_us}: cannot hold the request "
+                                          f"({exc}); running with the system's idle states")
+            else:
+                self.get_logger().info(f"holding a wake-up latency of at most {cfg.cpu_wake_latency_us} us "
+                                       f"({PM_QOS_PATH}) while the node runs")
         # compile (or load from the disk cache) before anything steps, the substep probe included
         ready_s = compile_kernels()
         self.get_logger().info(f"wheel steps run on {describe_kernel()}, ready in {ready_s * 1e3:.0f} ms "
@@ -346,7 +357,9 @@ class TireTerrainNode(Node):
         return response
 
     def close(self) -> None:
-        """Close the recording, if any (call before destroying the node)."""
+        """Close the recording, if any, and withdraw the wake-up latency request (call before destroying
+        the node)."""
+        self._wake.release()
         try:
             last = self._recorder.stop()
         except RecordingError as exc:

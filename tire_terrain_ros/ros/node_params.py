@@ -3,7 +3,7 @@
 Names and defaults (``wheels`` lists the wheel names; per-wheel parameters are
 prefixed with the wheel name)::
 
-    wheels, rate_hz, publish_divisor, phase_divisor, diagnostics_rate_hz, markers, lockstep,
+    wheels, rate_hz, publish_divisor, phase_divisor, diagnostics_rate_hz, markers, lockstep, cpu_wake_latency_us,
     input_timeout_s, max_hub_speed_m_s, max_spin_rate_rad_s, max_position_step_m,
     step_budget_share, hub_frame_suffix, record, record_path, joint_states_topic
     tire.<field>                  shared tyre parameters (TireParams fields, tire.effects.<name>)
@@ -70,6 +70,7 @@ class NodeConfig:
     diagnostics_rate_hz: float
     markers: bool
     lockstep: bool
+    cpu_wake_latency_us: int
     input_timeout_s: float
     max_hub_speed_m_s: float
     max_spin_rate_rad_s: float

@@ -171,6 +171,10 @@ GLOBAL: dict[str, Spec] = {
                                     "wheel received since the last step), up to one period dt before its due time, "
                                     "instead of at its due time: for simulators that send the state at the step rate "
                                     "and wait for the wrench"),
+    "cpu_wake_latency_us": Spec("int", -1, "while the node runs, ask the kernel (PM QoS, /dev/cpu_dma_latency) "
+                                          "for idle states the cores leave within this time, as real-time tools "
+                                          "do; 0 keeps idle cores polling, -1 leaves the system's setting [us]",
+                                -1, 10_000_000, True),
     "input_timeout_s": Spec("float", 0.1, "an input older than this is stale: WARN, and its rates no longer move "
                                           "the hub (positions and spin hold) [s]", 1e-3, 3600.0),
     "max_hub_speed_m_s": Spec("float", 100.0, "a hub twist with |vx|, |vy| or |vz| above this is dropped as "

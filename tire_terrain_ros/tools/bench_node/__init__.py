@@ -41,11 +41,12 @@ MODES = {"timer": False, "lockstep": True}
 
 
 def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null_model: bool = False,
-         modes: tuple[str, ...] = tuple(MODES)) -> int:
+         modes: tuple[str, ...] = tuple(MODES), cpu_wake_latency_us: int = -1) -> int:
     """Run the benchmark in each of ``modes`` and print the figures next to their targets; 0 when all ran.
 
     With ``null_model`` the node steps :class:`~.null_model.NullWheels`: what remains is the
-    node's own cost (inputs, publishing, executor, diagnostics).
+    node's own cost (inputs, publishing, executor, diagnostics). ``cpu_wake_latency_us`` is the
+    node's parameter of that name (-1: the system's idle states).
     """
     if duration_s < 5.0:
         raise ValueError(f"--duration {duration_s:g}: the node benchmark needs at least 5 s")
@@ -54,7 +55,7 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
         raise ValueError(f"modes {list(modes)}: each must be one of {', '.join(MODES)}")
     results: dict[str, Figures] = {}
     for mode in modes:
-        result = _run(config_path, duration_s, null_model, MODES[mode])
+        result = _run(config_path, duration_s, null_model, MODES[mode], cpu_wake_latency_us)
         if result is None:
             return 2
         results[mode] = result
@@ -65,9 +66,10 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
     return 0
 
 
-def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool) -> Figures | None:
+def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool,
+         cpu_wake_latency_us: int = -1) -> Figures | None:
     """One node, one mode: its figures, or None (said why) when the node did not start."""
-    params, tire = bench_params(config_path, lockstep)
+    params, tire = bench_params(config_path, lockstep, cpu_wake_latency_us)
     domain = os.getpid() % 100 + 1
     os.environ.update({k: v for k, v in child_env(domain).items() if k.startswith("ROS_")})
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp_dir:

@@ -32,15 +32,17 @@ WARMUP_S = 3.0
 _NS = 1_000_000_000
 
 
-def bench_params(config_path: str, lockstep: bool = False) -> tuple[JSONObject, TireParams]:
-    """Node parameters of the benchmark (the config's first tyre, 360 spokes, on 4 wheels, ``lockstep``
-    as given) and that tyre."""
+def bench_params(config_path: str, lockstep: bool = False, cpu_wake_latency_us: int = -1
+                 ) -> tuple[JSONObject, TireParams]:
+    """Node parameters of the benchmark (the config's first tyre, 360 spokes, on 4 wheels, ``lockstep`` and
+    ``cpu_wake_latency_us`` as given) and that tyre."""
     tire = load_tire_params(config_path)
     # the variant holds its rigid stiffnesses at inf: leave those out of the file
     mapping = {k: v for k, v in tire.to_mapping().items() if not (isinstance(v, float) and math.isinf(v))}
     mapping["spokes"] = SPOKES
     params: JSONObject = {"rate_hz": RATE_HZ, "publish_divisor": 1, "wheels": list(WHEELS), "record": False,
-                              "lockstep": lockstep, "input_timeout_s": 0.1, "tire": _nested(mapping)}
+                              "lockstep": lockstep, "cpu_wake_latency_us": cpu_wake_latency_us,
+                          "input_timeout_s": 0.1, "tire": _nested(mapping)}
     for w in WHEELS:
         params[w] = {"joint_name": f"{w}_joint", "height_topic": f"{w}/hub_pose", "height_source": "pose"}
     return {"/**": {"ros__parameters": params}}, tire
