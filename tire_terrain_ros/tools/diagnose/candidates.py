@@ -151,8 +151,8 @@ def library(data: Measured, frame: str, components: Sequence[str], base_effects:
         Candidate("slip_sinkage", "slip-sinkage (terrain dug by slip, without limit)", "physical",
                   (_p("effects.slip_sinkage", 0.02, 0.0, 3.0, 0.05, unit="m/m"),), {"effects.slip_sinkage": 0.0},
                   extra_starts=({"effects.slip_sinkage": 2e-3}, {"effects.slip_sinkage": 1e-4})),
-        Candidate("excavation", "saturating slip sinkage D (1 - exp(-j/L)) of a spoke's slip travel j "
-                  "(Lyasko 2010)", "physical",
+        Candidate("excavation", "saturating slip sinkage D (1 - exp(-j/L)) of the path j of a spoke's tip "
+                  "over the soil (Lyasko 2010)", "physical",
                   (_p("effects.excavation_depth_m", 0.3 * d, 0.0, 3.0 * d, 0.05 * d, unit="m"),
                    _p("effects.excavation_scale_m", 0.2 * r, 1e-3 * r, 20.0 * r, log=True, unit="m")),
                   {"effects.excavation_depth_m": 0.0},
