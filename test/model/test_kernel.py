@@ -1,5 +1,6 @@
 """The compiled kernel against the NumPy reference: the same phases, and outputs to 1e-12, step for step."""
 import math
+import os
 import subprocess
 import sys
 import tempfile
@@ -283,6 +284,23 @@ def test_a_read_only_installation_caches_under_the_temporary_folder(tmp_path):
     assert folder is not None and folder.parent == Path(tempfile.gettempdir())
 
 
+def on_both_backends(compute):
+    """(NumPy's result, the compiled one's) of ``compute()``, TIRE_TERRAIN_BACKEND restored after (Hypothesis
+    tests cannot take the monkeypatch fixture)."""
+    old = os.environ.get("TIRE_TERRAIN_BACKEND")
+    try:
+        results = []
+        for backend in ("numpy", "numba"):
+            os.environ["TIRE_TERRAIN_BACKEND"] = backend
+            results.append(compute())
+    finally:
+        if old is None:
+            os.environ.pop("TIRE_TERRAIN_BACKEND", None)
+        else:
+            os.environ["TIRE_TERRAIN_BACKEND"] = old
+    return tuple(results)
+
+
 STEADY_FIELDS = ("load_n", "net_pull_n", "gross_thrust_n", "torque_y_nm", "dissipation_w", "input_power_w",
                  "terrain_power_w")
 
@@ -292,23 +310,11 @@ STEADY_FIELDS = ("load_n", "net_pull_n", "gross_thrust_n", "torque_y_nm", "dissi
 def test_steady_pass_through_the_kernel_agrees(data, spin_rate):
     """The compiled rolling pass against NumPy's, one random parameter set (variant, damping, effects) over a
     grid of deflections and slips, every field to 1e-12 (1e-10 with expm1/log1p effects) of its scale."""
-    import os
-
     params = data.draw(tyres(360))
     delta = np.array([0.02, 0.06, 0.12])[:, None] * params.radius_m
     slip = np.array([-0.8, -0.2, 0.0, 0.05, 0.3, 0.9])
-    results = {}
-    old = os.environ.get("TIRE_TERRAIN_BACKEND")
-    try:
-        for backend in ("numpy", "numba"):
-            os.environ["TIRE_TERRAIN_BACKEND"] = backend
-            results[backend] = steady_rolling(params, delta, slip, spin_rate_rad_s=spin_rate, n_points=201)
-    finally:
-        if old is None:
-            os.environ.pop("TIRE_TERRAIN_BACKEND", None)
-        else:
-            os.environ["TIRE_TERRAIN_BACKEND"] = old
-    ref, fast = results["numpy"], results["numba"]
+    ref, fast = on_both_backends(lambda: steady_rolling(params, delta, slip, spin_rate_rad_s=spin_rate,
+                                                        n_points=201))
     rel = tolerance([params])
     load = float(np.abs(ref.load_n).max())
     # powers are differences of force x speed terms: their scale is the load times the rim speed
@@ -340,22 +346,9 @@ def test_steady_pass_with_parameter_arrays_agrees(monkeypatch):
 def test_vertical_loading_through_the_kernel_agrees(data):
     """The compiled pressing pass against NumPy's load_deflection, one random parameter set (variant, effects)
     over a range of deflections: load and horizontal force to 1e-12 of the largest load, slip shares exactly."""
-    import os
-
     params = data.draw(tyres(360))
     delta = np.array([0.005, 0.02, 0.06, 0.12, 0.3]) * params.radius_m
-    results = {}
-    old = os.environ.get("TIRE_TERRAIN_BACKEND")
-    try:
-        for backend in ("numpy", "numba"):
-            os.environ["TIRE_TERRAIN_BACKEND"] = backend
-            results[backend] = load_deflection(params, delta, n_points=301)
-    finally:
-        if old is None:
-            os.environ.pop("TIRE_TERRAIN_BACKEND", None)
-        else:
-            os.environ["TIRE_TERRAIN_BACKEND"] = old
-    ref, fast = results["numpy"], results["numba"]
+    ref, fast = on_both_backends(lambda: load_deflection(params, delta, n_points=301))
     scale = float(np.abs(ref.load_n).max())
     assert scale > 0.0
     for name in ("load_n", "net_pull_n"):
