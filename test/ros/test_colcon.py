@@ -66,7 +66,8 @@ def test_installed_executable_starts_the_node(workspace: Path, ros: RosClient, d
                             stderr=subprocess.STDOUT)
     try:
         got = ros.collect(WrenchStamped, "/wheel/contact_wrench")
-        ros.spin_until(lambda: len(got) >= 5, "wrenches from the colcon-installed node", timeout_s=30.0)
+        # the installed copy compiles its kernels cold (its own source files): 7.5 s alone, minutes under load
+        ros.spin_until(lambda: len(got) >= 5, "wrenches from the colcon-installed node", timeout_s=120.0)
         assert got[-1].header.frame_id == "wheel_hub"
     finally:
         proc.send_signal(2)
