@@ -66,7 +66,7 @@ def test_installed_executable_starts_the_node(workspace: Path, ros: RosClient, d
                             stderr=subprocess.STDOUT)
     try:
         got = ros.collect(WrenchStamped, "/wheel/contact_wrench")
-        # the installed copy compiles its kernels cold (its own source files): 7.5 s alone, minutes under load
+        # the installed copy compiles its kernels cold (its own source files): 7.5 s alone, over 30 s under load
         ros.spin_until(lambda: len(got) >= 5, "wrenches from the colcon-installed node", timeout_s=120.0)
         assert got[-1].header.frame_id == "wheel_hub"
     finally:
