@@ -27,7 +27,10 @@ energy balance of the wheel and of the steady pass: its work is booked
   It acts on the hub, like the bulldozing resistance, and grows with sinkage
   and slip angle (:func:`side_wedge_force`).
 - ``shear_length_m`` K: Janosi–Hanamoto; the friction limit builds up as
-  mu (1 - exp(-j/K)) with the tip's shear travel j since contact onset [m] (0 = Coulomb).
+  mu (1 - exp(-j/K)) with the shear displacement j [m] (0 = Coulomb): the tip's path
+  over the ground since contact onset (Wong's form for a driven wheel), at most the
+  path of the soil under it since the patch's front edge passed over it (Wong's skid
+  form: a braked wheel; a locked one has j = R (sin phi0 - sin phi)) (:mod:`.soil`).
 - ``rate_friction``: slip-rate dependent friction, mu (1 + c ln(1 + |v|/v_ref))
   with the tip's sliding speed v over the ground; ``rate_friction_ref_m_s`` = v_ref.
 - ``grouser_height_m`` h, ``grouser_count`` n: grousers bearing on the soil in the
@@ -90,7 +93,8 @@ FIELD_DOCS: dict[str, str] = {
     "soil_wedge_weight_n_m3": "Bekker soil wedge: b gamma K_gamma, the weight term times width [N/m³]",
     "soil_wedge_cohesion_n_m2": "Bekker soil wedge: 2 b c K_c, the cohesion term times width [N/m²]",
     "side_wedge_n_m3": "side-wall soil wedge against lateral sliding: gamma K_p of the passive pressure [N/m³]",
-    "shear_length_m": "Janosi-Hanamoto shear length K of the friction build-up [m] (0 = Coulomb)",
+    "shear_length_m": "Janosi-Hanamoto shear length K of the friction build-up mu (1 - exp(-j/K)) over the shear "
+                      "displacement j of the soil [m] (0 = Coulomb)",
     "rate_friction": "slip-rate gain c of friction, mu (1 + c ln(1 + |v|/v_ref))",
     "rate_friction_ref_m_s": "reference sliding speed v_ref of the rate gain [m/s]",
     "grouser_height_m": "grouser (lug) height h [m] (0 = smooth wheel)",

@@ -42,7 +42,7 @@ from .effects import Effects
 from .law3d import lateral_within, resolve_disc
 from .params import TireParams, tyre_mu_cap
 from .resolved import Resolved
-from .soil import excavation_depth, grouser_friction
+from .soil import excavation_depth, grouser_friction, soil_shear_path
 from .spring import nonlinear_bounds, resolve_nonlinear, terrain_solve
 
 Array = NDArray[np.float64]
@@ -236,8 +236,15 @@ class SpokeLaw:
             depth = depth + excavation_depth(slip_travel, self.excavation_depth_m, self.excavation_scale_m)
         return depth
 
+    def soil_shear(self, shear_travel: Array, phi: Array, height_m: Array | float, vx: Array | float,
+                   rim: Array | float, vy: Array | float = 0.0) -> Array:
+        """Shear displacement j that builds the friction up: the tip's path since contact onset, at most the
+        soil element's under it (:func:`.soil.soil_shear_path`; hub speed ``vx``, ``vy`` and rim speed
+        ``rim`` = R omega in any common unit)."""
+        return np.minimum(shear_travel, soil_shear_path(self.radius, phi, height_m, vx, rim, vy))
+
     def friction(self, shear_travel: Array | None, tip_speed_m_s: Array | None) -> Array | float:
-        """Friction limit: Janosi–Hanamoto build-up with shear travel, slip-rate gain."""
+        """Friction limit: Janosi–Hanamoto build-up with the shear displacement j (:meth:`soil_shear`), slip-rate gain."""
         mu = self.mu
         if self.shear and shear_travel is not None:
             length = np.where(np.asarray(self.shear_length_m) > 0.0, self.shear_length_m, 1.0)

@@ -23,6 +23,26 @@ grows with |s| = |1 - U/(R omega)| (about |s| times the arc: 0.9 arcs at i = 0.9
 whole forward travel, so a dragged locked wheel sinks by at most D more than it
 would without slip.
 
+Shear displacement of the soil under a spoke. Janosi and Hanamoto's (1961)
+build-up of the shear strength, mu (1 - exp(-j/K)), is a law of the soil's shear
+displacement j. Wong (2008, Theory of Ground Vehicles, 4th ed., ch. 2) writes j in
+two forms: for a driven wheel the rim point's slip since it entered the contact,
+j = R [(theta_f - theta) - (1 - i)(sin theta_f - sin theta)], and for a braked wheel
+the slip over the soil element since the contact's front edge passed over it,
+j = R [(1 - i_s)(theta_f - theta) - (sin theta_f - sin theta)] with the skid
+i_s = 1 - R omega / V, which for a locked wheel is the distance behind the front
+edge (Janosi's j = x of a skidding track). Each is the shorter of the two contact
+histories: a driven rim passes a soil element in less time than the element spends
+under the rim, a braked one in more. A spoke follows its rim point (its tip's path
+since contact onset, which a locked wheel's tip makes without end); the soil element
+under it has been slid over at most by
+    J = R int_{theta}^{theta_f} cos psi |1 - (R omega / V) cos psi| dpsi
+in the wheel's plane (the horizontal path of a Winkler element that stays in place
+while the hub passes at V; R omega = 0: J = R (sin theta_f - sin theta)) and by
+|v_y| / V times the distance behind the front edge across it. The build-up uses
+the smaller of the two, so that the soil under a locked or skidding wheel's front
+is as fresh as it is, and a driven wheel's spoke keeps Janosi's rim form.
+
 Soil wedge (bulldozing). Bekker's (1969, Introduction to Terrain-Vehicle
 Systems) resistance of the soil wedge pushed ahead of a wheel of sinkage z and
 radius R, as given by Wong (2008, Theory of Ground Vehicles, 4th ed.) and Li &
@@ -59,6 +79,42 @@ WEDGE_REST_SPEED_M_S = 1e-3
 def excavation_depth(slip_travel_m: ArrayLike, depth_m: ArrayLike, scale_m: ArrayLike) -> Array:
     """Soil dug from under a spoke after its tip's path j over the soil: D (1 - exp(-j / L)) [m]."""
     return -np.asarray(depth_m) * np.expm1(-np.asarray(slip_travel_m) / np.asarray(scale_m))
+
+
+def _element_primitive(psi: Array, k: Array) -> Array:
+    """G(psi) = int cos psi (1 - k cos psi) dpsi = sin psi - k (psi + sin psi cos psi) / 2."""
+    sin = np.sin(psi)
+    return sin - k * (psi + sin * np.cos(psi)) * 0.5
+
+
+def soil_shear_path(radius_m: ArrayLike, phi_rad: ArrayLike, height_m: ArrayLike, vx_m_s: ArrayLike,
+                    rim_m_s: ArrayLike, vy_m_s: ArrayLike = 0.0) -> Array:
+    """Shear displacement of the soil element under a spoke's tip since the patch's front edge passed it [m].
+
+    The front edge is where the rim meets the undisturbed surface, at theta_f = acos(height / R) on the side
+    the hub moves to (v_x's sign). In the plane: R int_{theta}^{theta_f} cos psi |1 - k cos psi| dpsi,
+    k = R omega / v_x (the rim speed ``rim_m_s`` = R omega, both signed), in closed form between the roots
+    cos psi = 1 / k; across it |v_y / v_x| R (sin theta_f - sin theta); the two as a displacement, their
+    hypot. inf where v_x = 0 (no element stays under a wheel that does not move along its heading).
+    """
+    r = np.asarray(radius_m, dtype=float)
+    vx = np.asarray(vx_m_s, dtype=float)
+    ahead = np.where(vx < 0.0, -1.0, 1.0)
+    speed = np.abs(vx)
+    moving = speed > 0.0
+    edge = np.arccos(np.clip(np.asarray(height_m, dtype=float) / r, -1.0, 1.0))
+    lo = np.clip(ahead * np.asarray(phi_rad, dtype=float), -edge, edge)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        k = np.where(moving, ahead * np.asarray(rim_m_s, dtype=float) / np.where(moving, speed, 1.0), 0.0)
+        root = np.where(k > 1.0, np.arccos(1.0 / np.maximum(k, 1.0)), 0.0)
+    c1 = np.clip(-root, lo, edge)
+    c2 = np.clip(root, lo, edge)
+    g_lo, g1, g2, g_hi = (_element_primitive(a, k) for a in (lo, c1, c2, edge))
+    along = r * (np.abs(g1 - g_lo) + np.abs(g2 - g1) + np.abs(g_hi - g2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        across = np.where(moving, np.abs(np.asarray(vy_m_s, dtype=float)) / np.where(moving, speed, 1.0), 0.0) * (
+            r * (np.sin(edge) - np.sin(lo)))
+    return np.where(moving, np.hypot(along, across), np.inf)
 
 
 def passive_coefficient(mu: ArrayLike) -> Array:

@@ -267,8 +267,11 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
         tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
         sliding_speed = np.where(locked, tip_speed, np.hypot(tip_speed, radius * omega * travel_y)) if lateral \
             else tip_speed
-        mu = law.friction(np.where(locked, np.inf, shear_travel) if law.shear else None,
-                          sliding_speed if law.rate else None)
+        shear_j = None
+        if law.shear:  # a locked spoke's tip path is endless; the soil under it has seen the patch's front
+            shear_j = law.soil_shear(np.where(locked, np.inf, shear_travel), phi, eta, travel,
+                                     np.where(locked, 0.0, 1.0), travel_y if lateral else 0.0)
+        mu = law.friction(shear_j, sliding_speed if law.rate else None)
         if locked.any():  # locked: every spoke held in full slide against the drag direction
             drag_x, drag_y = locked_anchor(law, cos_phi, sin_phi, pen, mu, travel, travel_y)
             anchor = np.where(locked, drag_x, anchor)

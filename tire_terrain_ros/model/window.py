@@ -161,7 +161,11 @@ class ContactWindow:
             tip_move = dx_hub + radius * (sin_phi - prev_sin)
             tip_path = (norm(tip_move, dy_hub) if lateral else np.abs(tip_move)) * contact
             self.shear_travel = self.shear_travel + tip_path
-            mu = law.friction(self.shear_travel, speed)
+            shear_j = self.shear_travel
+            if law.shear:  # at most the path of the soil under the tip since the patch's front passed it
+                shear_j = law.soil_shear(shear_j, np.arctan2(sin_phi, cos_phi), kin[1][:, None], kin[2][:, None],
+                                         radius * kin[5][:, None], kin[7][:, None] if lateral else 0.0)
+            mu = law.friction(shear_j, speed)
         elif law.rate:
             mu = law.friction(None, speed)
         if leaving.any():

@@ -192,6 +192,34 @@ def effective_penetration(cf, geo, pen_max, slip_travel):
 
 
 @njit(**_OPTS)
+def _element_primitive(psi, k):
+    sin = math.sin(psi)
+    return sin - k * (psi + sin * math.cos(psi)) * 0.5
+
+
+@njit(**_OPTS)
+def soil_shear(radius, shear_travel, phi, height, vx, rim, vy):
+    """Scalar ``SpokeLaw.soil_shear``: the tip's path, at most the soil element's (``soil.soil_shear_path``)."""
+    if vx == 0.0:
+        return shear_travel
+    ahead = -1.0 if vx < 0.0 else 1.0
+    speed = abs(vx)
+    edge = math.acos(min(max(height / radius, -1.0), 1.0))
+    lo = min(max(ahead * phi, -edge), edge)
+    k = ahead * rim / speed
+    root = math.acos(1.0 / k) if k > 1.0 else 0.0
+    c1 = min(max(-root, lo), edge)
+    c2 = min(max(root, lo), edge)
+    g_lo = _element_primitive(lo, k)
+    g1 = _element_primitive(c1, k)
+    g2 = _element_primitive(c2, k)
+    g_hi = _element_primitive(edge, k)
+    along = radius * (abs(g1 - g_lo) + abs(g2 - g1) + abs(g_hi - g2))
+    across = abs(vy) / speed * (radius * (math.sin(edge) - math.sin(lo)))
+    return min(shear_travel, math.hypot(along, across))
+
+
+@njit(**_OPTS)
 def friction(cf, shear, rate, shear_travel, speed):
     """Scalar ``SpokeLaw.friction``: shear build-up and slip-rate gain."""
     mu = cf[MU]

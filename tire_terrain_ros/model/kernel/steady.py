@@ -20,7 +20,7 @@ import math
 from numba import njit
 
 from .law import (_OPTS, C1, C2, COUPLE, MU, R, SF_PAR, SF_PERP, SHEAR_L, RATE_C, RATE_REF, effective_penetration,
-                  resolve)
+                  resolve, soil_shear)
 
 #: Rows of :func:`pressing_pass`'s output, per deflection.
 PRESSING_OUTPUTS = ("load", "pull", "slip_share")
@@ -70,7 +70,8 @@ def steady_pass(coef, flags, delta, travel, omega, n_points, out):
             mu = cf[MU]
             if shear:
                 length = cf[SHEAR_L]
-                mu = mu * (-math.expm1(-shear_travel / length) if length > 0.0 else 1.0)
+                shear_j = soil_shear(radius, shear_travel, phi, eta, travel[p], 1.0, 0.0)
+                mu = mu * (-math.expm1(-shear_j / length) if length > 0.0 else 1.0)
             if rate:
                 mu = mu * (1.0 + cf[RATE_C] * math.log1p(abs(tip_speed) / cf[RATE_REF]))
             res = resolve(cf, nonlinear, cos_phi, sin_phi, pen, anchor, inside, mu)

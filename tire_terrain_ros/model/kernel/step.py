@@ -35,7 +35,7 @@ from .law import (_OPTS, ANCHOR, ANCHOR_Y, BULL, BULL_P, BULLDOZE, C1, C2, COUPL
                   FX, FY, FZ, MU, MU_SOIL, PEN, PEN_MAX, R, S_CONTACT, S_COS, S_FY, S_LAT, S_PEN, S_SIN, SF_LAT,
                   SF_PAR, SF_PERP, SHEAR_TRAVEL, SIDE_W, SLIP, SLIP_TRAVEL, SPRING_FX, SPRING_FZ, STORED, TERRAIN, TX,
                   TY, TZ, WEDGE_C, WEDGE_REST_SPEED_M_S, WEDGE_W, WORK_IN, _sign, effective_penetration, friction,
-                  resolve, side_wedge, wedge_resistance)
+                  resolve, side_wedge, soil_shear, wedge_resistance)
 
 
 @njit(**_OPTS)
@@ -167,7 +167,11 @@ def step_wheels(coef, flags, opts, start, new, n_sub, half, lateral, phase, stat
                     tip_move = dx_hub + radius * (sin_phi - prev_sin)
                     travel = math.sqrt(tip_move * tip_move + dy_hub * dy_hub) if lateral else abs(tip_move)
                     shear_travel_a[i, s] = shear_travel_a[i, s] + travel * (1.0 if contact else 0.0)
-                    mu = friction(cf, shear, rate, shear_travel_a[i, s], speed)
+                    shear_j = shear_travel_a[i, s]
+                    if shear:  # at most the path of the soil under the tip since the patch's front passed it
+                        shear_j = soil_shear(radius, shear_j, math.atan2(sin_phi, cos_phi), height, vx,
+                                             radius * omega, vy if lateral else 0.0)
+                    mu = friction(cf, shear, rate, shear_j, speed)
                 elif rate:
                     mu = friction(cf, False, rate, 0.0, speed)
                 else:

@@ -67,7 +67,9 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
         entry = np.ones(pen.shape[:-1] + (1,), dtype=bool)
         held = np.logical_and.accumulate(np.concatenate([entry, pen[..., 1:-1] > 0.0], axis=-1), axis=-1)
         inside = np.concatenate([entry, held], axis=-1)
-    mu = law.friction(np.inf if law.shear else None, tip_speed if law.rate else None)
+    # the soil under a locked spoke has been slid over since the patch's front edge passed it
+    shear_j = law.soil_shear(np.inf, phi, eta, 1.0, 0.0) if law.shear else None
+    mu = law.friction(shear_j, tip_speed if law.rate else None)
     anchor, _ = locked_anchor(law, cos_phi, sin_phi, pen, mu, 1.0, 0.0)
     with np.errstate(invalid="ignore"):  # an unbounded stick's slip, -inf - -inf, is not used
         res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
