@@ -3,6 +3,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.integrate import quad
 
 from tire_terrain_ros.model import (INF, ParameterError, Phase, SpokeWheels, TireParams, load_deflection,
                                     steady_rolling)
@@ -121,6 +122,45 @@ def test_plastic_rut_lowers_the_anchor_behind_the_deepest_point():
     np.testing.assert_allclose(anchor[rear, 1], -eta - depth[rear], rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(anchor[front, 1], -eta, rtol=1e-12)
     assert np.all(depth[rear] > 0) and rear.sum() > 3
+
+
+def test_only_the_terrain_takes_a_permanent_set_a_tyre_on_rigid_ground_leaves_no_rut():
+    """On rigid ground the plastic ratio changes nothing (it took 13-16 % of the load and 81-97 W before)."""
+    tyre = tractor(k_f_par=INF, k_f_perp=INF)
+    slips = np.array([-0.2, 0.0, 0.2])
+    plain = steady_rolling(tyre, 0.03, slips)
+    rutted = steady_rolling(tyre.replace(effects=Effects(plastic_ratio=0.5)), 0.03, slips)
+    for name in ("load_n", "net_pull_n", "gross_thrust_n"):
+        np.testing.assert_allclose(getattr(rutted, name), getattr(plain, name), rtol=1e-12)
+    np.testing.assert_array_equal(rutted.terrain_power_w, 0.0)
+    stepped = []
+    for p in (tyre, tyre.replace(effects=Effects(plastic_ratio=0.5))):
+        w = SpokeWheels(p, 1)
+        lower(w, 0.03)
+        roll(w, 0.03, 0.1, 2.0, 0.3, 1e-3)
+        stepped.append((w.force_z_n[0], w.force_x_n[0], w.torque_y_nm[0], w.terrain_work_j[0]))
+    np.testing.assert_allclose(stepped[1][:3], stepped[0][:3], rtol=1e-12)
+    assert stepped[1][3] == 0.0
+
+
+def test_the_rut_of_a_compliant_tyre_is_rho_times_the_terrains_compression():
+    """Isotropic tyre (K12 = 0: F_z = pen / (s_w + s_f) on loading) rolling on plastic terrain: behind the
+    deepest point the terrain unloads along k_f⊥ / (1 - rho) from its compression z_max = s_f pen_max /
+    (s_w + s_f), in series with the tyre, F_z = (pen - rho z_max) / (s_w + (1 - rho) s_f); the load is the
+    quadrature of the two branches."""
+    rho, k_w, k_f, delta, r = 0.5, 3e5, 6e5, 0.03, 0.5
+    tyre = tractor(k_w_par=k_w, k_w_perp=k_w, k_f_par=k_f, k_f_perp=k_f, mu=2.0,
+                   effects=Effects(plastic_ratio=rho))
+    s_w, s_f = 1.0 / k_w, 1.0 / k_f
+    eta = r - delta
+    phi0 = math.acos(eta / r)
+    z_max = s_f * delta / (s_w + s_f)
+    front = quad(lambda p: (r * math.cos(p) - eta) / (s_w + s_f), 0.0, phi0)[0]
+    rear = quad(lambda p: max(r * math.cos(p) - eta - rho * z_max, 0.0) / (s_w + (1.0 - rho) * s_f), -phi0, 0.0,
+                points=[-math.acos((eta + rho * z_max) / r)])[0]
+    got = steady_rolling(tyre, delta, 0.05, n_points=4001)
+    assert float(got.load_n) == pytest.approx(front + rear, rel=1e-5)
+    assert float(got.terrain_power_w) > 0.0
 
 
 def test_exit_uses_the_friction_limit_of_the_effects():

@@ -11,7 +11,9 @@ energy balance of the wheel and of the steady pass: its work is booked
   carries k_f⊥ (z / (R/10))^(n-1) z at compression z, in series with the tyre, so
   a rigid wheel's spoke load goes as pi^n (:mod:`.law`).
 - ``plastic_ratio`` rho in [0, 1): terrain that does not recover; unloading from
-  the deepest penetration leaves a permanent set rho x pi_max (compaction, rut).
+  the deepest penetration leaves a permanent set of rho times the terrain's
+  compression there (compaction, rut; a rigid tyre's pi_max, nothing on rigid ground):
+  the terrain unloads along a line of slope k_f⊥ / (1 - rho) (:mod:`.law`).
 - ``slip_sinkage``: terrain dug away per metre of the tip's path over the soil (slip-sinkage) [m/m].
 - ``excavation_depth_m`` D, ``excavation_scale_m`` L: saturating slip sinkage
   (Lyasko 2010); the path j of a spoke's tip over the soil digs D (1 - exp(-j/L)) (:mod:`.soil`).
@@ -85,7 +87,7 @@ FIELD_LIMITS: dict[str, tuple[float, float, bool, bool]] = {
 }
 FIELD_DOCS: dict[str, str] = {
     "sinkage_exponent": "Bekker pressure-sinkage exponent n of the terrain's normal spring (1 = linear)",
-    "plastic_ratio": "share of the deepest penetration that stays as a rut on unloading, in [0, 1)",
+    "plastic_ratio": "share of the terrain's deepest compression that stays as a rut on unloading, in [0, 1)",
     "slip_sinkage": "soil dug from under a spoke per metre of its tip's path over the soil [m/m], unbounded",
     "excavation_depth_m": "saturating slip sinkage: depth D a spoke's slip digs at most [m] (0 = off)",
     "excavation_scale_m": "tip path over the soil over which the excavation builds up, D (1 - exp(-j/L)) [m]",

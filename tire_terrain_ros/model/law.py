@@ -209,21 +209,34 @@ class SpokeLaw:
         return replace(self, **picked)  # __post_init__ recomputes the derived coefficients
 
     # -- the law ------------------------------------------------------------------
-    def effective_penetration(self, pen: Array, pen_max: Array, slip_travel: Array) -> Array:
+    def effective_penetration(self, pen: Array, pen_max: Array, slip_travel: Array, cos_phi: Array) -> Array:
         """Penetration the springs see: plastic set on unloading, minus slip excavation.
 
-        Loading follows the geometric penetration; unloading from pen_max follows
-        (pen - rho pen_max) / (1 - rho), so a share rho of the deepest sinkage stays
-        as a rut; slip digs the terrain by slip_sinkage x the tip's path j over the soil
-        and by the saturating excavation D (1 - exp(-j/L)) (:mod:`.soil`).
+        Loading follows the geometric penetration; unloading from pen_max leaves a rut of
+        rho times the terrain's share of the deepest penetration (:meth:`rut_penetration`);
+        slip digs the terrain by slip_sinkage x the tip's path j over the soil and by the
+        saturating excavation D (1 - exp(-j/L)) (:mod:`.soil`).
         The difference to ``pen`` is the depth of the anchor C below the undisturbed
         surface; the terrain takes F_z times its increase as work.
         """
-        return self.rut_penetration(pen, pen_max) - self.dug(slip_travel)
+        return self.rut_penetration(pen, pen_max, cos_phi) - self.dug(slip_travel)
 
-    def rut_penetration(self, pen: Array, pen_max: Array) -> Array:
-        """Penetration over the plastic rut: (pen - rho pen_max) / (1 - rho) on unloading."""
-        rho = self.plastic_ratio
+    def rut_share(self, cos_phi: Array) -> Array:
+        """q = s_f⊥ / s22(phi): the terrain's share of a spoke's vertical compliance (1 on a rigid tyre, 0 on
+        rigid terrain), the share of its penetration that compresses the terrain while F_x = 0."""
+        s22 = self.a2 - self.d * (cos_phi * cos_phi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(np.asarray(self.sf_perp) > 0.0, self.sf_perp / s22, 0.0)
+
+    def rut_penetration(self, pen: Array, pen_max: Array, cos_phi: Array) -> Array:
+        """Penetration over the plastic rut: (pen - rho q pen_max) / (1 - rho q) on unloading.
+
+        Only the terrain takes a permanent set, rho times its compression q pen_max; the tyre recovers.
+        With the terrain's unloading line of slope k_f⊥ / (1 - rho) in series with the tyre, the spoke's
+        force on unloading is (pen - rho q pen_max) / (s_w + (1 - rho) s_f⊥), which is this penetration
+        over the series compliance (exact while F_x = 0; a rigid tyre, q = 1, has rho's line itself).
+        """
+        rho = self.plastic_ratio * self.rut_share(cos_phi)
         return np.where(pen < pen_max, (pen - rho * pen_max) / (1.0 - rho), pen)
 
     def dug(self, slip_travel: Array) -> Array | float:

@@ -247,7 +247,7 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
                 anchor_y = anchor_y - radius * travel_y * dphi
         pen = geo
         if law.history:
-            pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel), 0.0)
+            pen = np.maximum(law.effective_penetration(geo, pen_max, slip_travel, cos_phi), 0.0)
             if locked.any():
                 pen = np.where(locked, locked_penetration(law, geo, locked_travel), pen)
         if j > 0 and law.history:

@@ -113,9 +113,10 @@ class ContactWindow:
             self.pen = np.where(self.pen_max > 0.0, self.w.pen_m[self.w._rows, self.idx], geo) if self.history else geo
         return self.cos, self.sin, self.pen  # type: ignore[return-value]
 
-    def _effective(self, geo: Array) -> Array:
+    def _effective(self, geo: Array, cos_phi: Array) -> Array:
         """Penetration the springs see; a spoke over its own rut (pen_max > 0) sees the rut."""
-        return np.where(self.pen_max > 0.0, self.law.effective_penetration(geo, self.pen_max, self.slip_travel), geo)
+        return np.where(self.pen_max > 0.0,
+                        self.law.effective_penetration(geo, self.pen_max, self.slip_travel, cos_phi), geo)
 
     def substep(self, kin: Array, increment: Array, dt: float, last: bool = True) -> None:
         law = self.law
@@ -125,7 +126,7 @@ class ContactWindow:
         pen = geo
         if self.history:
             prev_sin = self._previous()[1]
-            pen = self._effective(geo)
+            pen = self._effective(geo, cos_phi)
         contact = pen > 0.0
         was = self.contact
         dx_hub = increment[0][:, None]

@@ -179,9 +179,9 @@ def resolve(cf, nonlinear, cos_phi, sin_phi, pen, anchor, contact, mu):
 
 
 @njit(**_OPTS)
-def effective_penetration(cf, geo, pen_max, slip_travel):
+def effective_penetration(cf, geo, pen_max, slip_travel, cos_phi):
     """Scalar ``SpokeLaw.effective_penetration``: the plastic rut and the soil dug by slip."""
-    rho = cf[RHO]
+    rho = cf[RHO] * (cf[SF_PERP] / (cf[A2] - cf[D] * (cos_phi * cos_phi)) if cf[SF_PERP] > 0.0 else 0.0)
     rut = (geo - rho * pen_max) / (1.0 - rho) if geo < pen_max else geo
     dug = 0.0
     if cf[SLIP_SINK] > 0.0:

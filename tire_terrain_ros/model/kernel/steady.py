@@ -58,7 +58,7 @@ def steady_pass(coef, flags, delta, travel, omega, n_points, out):
                 anchor = anchor - move
             pen = geo
             if law_history:
-                pen = max(effective_penetration(cf, geo, pen_max, slip_travel), 0.0)
+                pen = max(effective_penetration(cf, geo, pen_max, slip_travel, cos_phi), 0.0)
                 if j > 0 and pen > 0.0 and not inside:  # dug or rutted out of contact, touching again
                     anchor = radius * sin_phi
                     shear_travel = 0.0

@@ -116,7 +116,7 @@ def step_wheels(coef, flags, opts, start, new, n_sub, half, lateral, phase, stat
                 geo = radius * cos_phi - height
                 pen = geo
                 if history and pen_max_a[i, s] > 0.0:
-                    pen = effective_penetration(cf, geo, pen_max_a[i, s], slip_travel_a[i, s])
+                    pen = effective_penetration(cf, geo, pen_max_a[i, s], slip_travel_a[i, s], cos_phi)
                 contact = pen > 0.0
                 if not (contact or was):  # free and staying free: nothing to book
                     scratch[S_COS, j], scratch[S_SIN, j], scratch[S_PEN, j] = cos_phi, sin_phi, pen
