@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .contact import compliances, effective_stiffness
-from .kernel import kernels, resolve_backend
+from .kernel import kernels, resolve_backend, steady_3d
 from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
 from .params import TireParams
@@ -24,10 +24,13 @@ from .params import TireParams
 Array = NDArray[np.float64]
 
 
-def compiled_passes() -> ModuleType | None:
-    """The compiled kernels' module for the steady and pressing passes, or None (NumPy: Numba missing or
-    ``TIRE_TERRAIN_BACKEND=numpy``)."""
-    return kernels() if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) == "numba" else None
+def compiled_passes(lateral: bool = False) -> ModuleType | None:
+    """The compiled kernels' module for the planar steady and the pressing passes (``steady_sums``,
+    ``pressing_sums``), or with ``lateral`` for the 3-D steady pass (``steady_sums_3d``); None where NumPy
+    runs (Numba missing or ``TIRE_TERRAIN_BACKEND=numpy``)."""
+    if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) != "numba":
+        return None
+    return steady_3d() if lateral else kernels()
 
 
 def law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:

@@ -215,13 +215,17 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     weights = np.full(n, 1.0)
     weights[[0, -1]] = 0.5
 
-    compiled = None if lateral or locked.any() else compiled_passes()
-    if compiled is not None:  # the planar rolling pass, compiled (the same operations, point by point)
-        sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
+    compiled = None if locked.any() else compiled_passes(lateral)
+    if compiled is not None:  # the rolling pass, compiled (the same operations, point by point)
+        if lateral:
+            sums = compiled.steady_sums_3d(law, shape, delta, travel, travel_y, omega, n)
+            side, tau_x, tau_z = sums["side"], sums["tau_x"], sums["tau_z"]
+        else:
+            sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
+            side, tau_x, tau_z = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, sums["load"],
                        sums["pull"], sums["torque"], sums["loss"], sums["terrain"], sums["stick"],
-                       sums["contact_steps"], sums["damping_power"], sums["sinkage"], np.zeros(shape),
-                       np.zeros(shape), np.zeros(shape))
+                       sums["contact_steps"], sums["damping_power"], sums["sinkage"], side, tau_x, tau_z)
 
     anchor = radius * np.sin(phi0)  # C = P at entry, relative to the hub
     anchor_y = np.zeros(shape)

@@ -26,7 +26,8 @@ from typing import Mapping
 
 from ...errors import TireTerrainError
 
-__all__ = ["BACKENDS", "KernelUnavailable", "available", "cache_folder", "compile_kernels", "describe", "kernels", "resolve_backend"]
+__all__ = ["BACKENDS", "KernelUnavailable", "available", "cache_folder", "compile_kernels", "describe", "kernels",
+           "resolve_backend", "steady_3d"]
 
 BACKENDS = ("auto", "numba", "numpy")
 
@@ -79,6 +80,15 @@ def kernels() -> ModuleType | None:
     return _state["module"]  # type: ignore[return-value]
 
 
+def steady_3d() -> ModuleType | None:
+    """The compiled 3-D steady pass's module (:mod:`.steady3d`), or None when Numba cannot be imported."""
+    if kernels() is None:
+        return None
+    if "steady3d" not in _state:
+        _state["steady3d"] = importlib.import_module(f"{__name__}.steady3d")
+    return _state["steady3d"]  # type: ignore[return-value]
+
+
 def describe() -> str:
     """Which implementation steps the wheels here, for logs."""
     if not available():
@@ -116,6 +126,7 @@ def compile_kernels() -> float:
     t0 = time.perf_counter()
     if available():
         kernels().warm()  # type: ignore[union-attr]
+        steady_3d().warm()  # type: ignore[union-attr]
     elapsed = time.perf_counter() - t0
     _state["compile_s"] = elapsed
     _log.debug("spoke kernels ready in %.3f s", elapsed)
