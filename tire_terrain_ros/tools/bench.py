@@ -4,9 +4,10 @@ Prints, in one run: microseconds per step for N wheels x M spokes in steady
 rolling with the compiled kernel (:mod:`~..model.kernel`), the NumPy reference
 and the plain Python loop of :mod:`.reference_loop` (checked to give the same
 forces); their ratios; the 3-D step at a slip angle against the planar step,
-each implementation against itself (issue 11's target: within 1.5x); and the
+each implementation against itself (issue 11's target: within 1.5x); the
 kernels' compile time, cold (an empty cache folder) and from the disk cache,
-each in a fresh process.
+each in a fresh process; and the steady pass's time per operating point,
+planar and at slip angles, compiled and NumPy (:mod:`.bench_steady`).
 
 The machine may be shared: each figure is the best of several blocks, on the wall
 clock and in the process's CPU time (which leaves out waiting for a core); the
@@ -27,6 +28,7 @@ import numpy as np
 from ..model.kernel import available
 from ..model.params import TireParams
 from ..model.wheel import SpokeWheels
+from .bench_steady import format_figures, steady_figures
 from .bench_timing import Case, rolling_kinematics, time_block
 from .reference_loop import LoopWheels
 
@@ -182,10 +184,13 @@ def main(params: TireParams, as_json: bool = False, compile_time: bool = True, *
     load0 = os.getloadavg()[0]
     compile_s = compile_times() if compile_time and available() else None
     rows = run(params, **kwargs)  # type: ignore[arg-type]
+    steady = steady_figures(params)
     load1 = os.getloadavg()[0]
     case = kwargs.get("case", Case())
     if as_json:
-        print(json.dumps({"load_average": [load0, load1], "compile": compile_s, "rows": rows}, indent=2))
+        print(json.dumps({"load_average": [load0, load1], "compile": compile_s, "rows": rows, "steady_pass": steady},
+                         indent=2))
     else:
         print(format_table(rows, compile_s, (load0, load1), case))  # type: ignore[arg-type]
+        print(format_figures(steady))
     return 0

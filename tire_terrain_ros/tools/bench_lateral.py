@@ -7,7 +7,9 @@ in alternating blocks and the best block of each is kept, so a busy machine
 slows both alike. Both run on the NumPy step (the compiled kernel covers the
 planar step only; ``tire-terrain bench`` sets the 3-D step against it too); the load average is printed with the table. Each block is timed
 on the wall clock and in the process's CPU time (which leaves out the time the
-process waits for a core on a loaded machine).
+process waits for a core on a loaded machine). The steady pass's time per
+operating point, planar and at slip angles, compiled and NumPy, follows the
+table (:mod:`.bench_steady`).
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import numpy as np
 
 from ..model.params import TireParams
 from ..model.wheel import SpokeWheels
+from .bench_steady import format_figures, steady_figures
 from .bench_timing import Case, rolling_kinematics, time_block
 
 STEP_RATE_HZ = 1000.0
@@ -90,9 +93,12 @@ def format_table(rows: list[dict[str, float]], case: LateralCase, load: tuple[fl
 def main(params: TireParams, as_json: bool = False, case: LateralCase = LateralCase(), **kwargs: object) -> int:
     load0 = os.getloadavg()[0]
     rows = run(params, case=case, **kwargs)  # type: ignore[arg-type]
+    steady = steady_figures(params)
     load1 = os.getloadavg()[0]
     if as_json:
-        print(json.dumps({"case": case.__dict__, "load_average": [load0, load1], "rows": rows}, indent=2))
+        print(json.dumps({"case": case.__dict__, "load_average": [load0, load1], "rows": rows,
+                          "steady_pass": steady}, indent=2))
     else:
         print(format_table(rows, case, (load0, load1)))
+        print(format_figures(steady))
     return 0
