@@ -3,7 +3,7 @@
 A fit or a diagnosis evaluates :func:`~..model.steady.steady_rolling` over a
 table of operating points (and perturbed parameter sets for its Jacobian) in
 one call; what it pays is the time per point. Both backends run the same call
-(``TIRE_TERRAIN_BACKEND``, restored after), each the best of a few repeats on
+(``TIRE_TERRAIN_BACKEND``, restored after), each the best of five calls on
 the wall clock and in the process's CPU time, after one untimed call that
 compiles the kernels or loads them from the disk cache. The planar table is
 the 3-D one at zero slip angle (the planar pass); the 3-D table spans slip
@@ -53,7 +53,7 @@ def _best(backend: str, compute: Callable[[], SteadyRolling], repeats: int) -> t
     return wall, cpu, result
 
 
-def steady_figures(params: TireParams, n_points: int = 401, repeats: int = 3) -> dict[str, float]:
+def steady_figures(params: TireParams, n_points: int = 401, repeats: int = 5) -> dict[str, float]:
     """µs per operating point of the planar and the 3-D steady pass, compiled and NumPy, their ratios, and the
     largest difference between the backends' side forces and aligning moments [share of the largest load
     (times R)]. Without Numba only the NumPy figures (the compiled ones are nan)."""

@@ -88,7 +88,8 @@ def steady_pass_3d(coef, flags, delta, travel, travel_y, omega, n_points, out):
                 tip_path = math.hypot(along, move_y) * (1.0 if inside else 0.0)
                 shear_travel = shear_travel + tip_path
             tip_speed = rim * (travel[p] - cos_phi)
-            mu = friction(cf, shear, rate, shear_travel, math.hypot(tip_speed, rim_y))
+            sliding_speed = math.hypot(tip_speed, rim_y) if rate else 0.0  # the tip's speed over the ground
+            mu = friction(cf, shear, rate, shear_travel, sliding_speed)
             if nonlinear:
                 rl = resolve_lateral_nonlinear(cf, s_lat, cos_phi, sin_phi, pen, anchor, anchor_y, inside, mu)
                 z = rl[8]
