@@ -136,3 +136,15 @@ def test_without_numba_the_3d_pass_runs_on_numpy():
     ref, _ = on_both_backends(lambda: steady_rolling(p, 0.03, 0.1, slip_angle_rad=0.1, n_points=101))
     assert module == "None"
     assert (float(side), float(moment)) == (float(ref.side_force_n), float(ref.aligning_moment_nm))
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_too_few_grid_points_are_refused_on_both_backends(monkeypatch, backend):
+    """A grid of fewer than two points has no arc: the same clear error on both backends, planar and 3-D,
+    instead of NumPy's ZeroDivisionError and the kernels' NaN."""
+    monkeypatch.setenv("TIRE_TERRAIN_BACKEND", backend)
+    p = TireParams(radius_m=0.5, spokes=36, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6)
+    for n_points in (1, 0, -3):
+        for alpha in (0.0, 0.1):
+            with pytest.raises(ValueError, match=rf"n_points must be an integer >= 2: got {n_points}"):
+                steady_rolling(p, 0.03, 0.1, slip_angle_rad=alpha, n_points=n_points)

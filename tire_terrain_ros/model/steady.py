@@ -211,6 +211,8 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     eta = radius - delta
     phi0 = np.arccos(eta / radius)
     n = int(n_points)
+    if n < 2:  # both ends of the arc are grid points (NumPy's pass and the kernels alike)
+        raise ValueError(f"n_points must be an integer >= 2: got {n_points!r}")
     dphi = 2.0 * phi0 / (n - 1)
     weights = np.full(n, 1.0)
     weights[[0, -1]] = 0.5
