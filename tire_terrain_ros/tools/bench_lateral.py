@@ -4,8 +4,9 @@ Two wheel sets roll at the same deflection, slip ratio and spin rate, one
 straight ahead (zero lateral velocity: the planar step) and one at a slip angle
 (every spoke in contact resolved on the friction disc). Their steps are timed
 in alternating blocks and the best block of each is kept, so a busy machine
-slows both alike. Both run on the NumPy step (the compiled kernel covers the
-planar step only; ``tire-terrain bench`` sets the 3-D step against it too); the load average is printed with the table. Each block is timed
+slows both alike. Both run on the NumPy step (``tire-terrain bench`` sets the
+compiled 3-D step against the compiled planar step); the load average is
+printed with the table. Each block is timed
 on the wall clock and in the process's CPU time (which leaves out the time the
 process waits for a core on a loaded machine). The steady pass's time per
 operating point, planar and at slip angles, compiled and NumPy, follows the
