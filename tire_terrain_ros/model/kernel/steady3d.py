@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from ..law import SpokeLaw
 from .disc import resolve_disc, resolve_lateral_nonlinear
 from .law import (_OPTS, C1, C2, COEFFICIENTS, COUPLE, FLAGS, NCOEF, R, S_LAT, SF_LAT, SF_PAR, SF_PERP,
-                  effective_penetration, friction)
+                  effective_penetration, friction, soil_shear)
 from .steady import OUTPUTS as PLANAR_OUTPUTS
 from .wheel_step import law_flags
 
@@ -77,7 +77,7 @@ def steady_pass_3d(coef, flags, delta, travel, travel_y, omega, n_points, out):
                 anchor_y = anchor_y - move_y
             pen = geo
             if law_history:
-                pen = max(effective_penetration(cf, geo, pen_max, slip_travel), 0.0)
+                pen = max(effective_penetration(cf, geo, pen_max, slip_travel, cos_phi), 0.0)
                 if j > 0 and pen > 0.0 and not inside:  # dug or rutted out of contact, touching again: C = P
                     anchor = radius * sin_phi
                     anchor_y = 0.0
@@ -89,7 +89,10 @@ def steady_pass_3d(coef, flags, delta, travel, travel_y, omega, n_points, out):
                 shear_travel = shear_travel + tip_path
             tip_speed = rim * (travel[p] - cos_phi)
             sliding_speed = math.hypot(tip_speed, rim_y) if rate else 0.0  # the tip's speed over the ground
-            mu = friction(cf, shear, rate, shear_travel, sliding_speed)
+            shear_j = shear_travel
+            if shear:  # at most the path of the soil under the tip since the patch's front passed it
+                shear_j = soil_shear(radius, shear_travel, phi, eta, travel[p], 1.0, travel_y[p])
+            mu = friction(cf, shear, rate, shear_j, sliding_speed)
             if nonlinear:
                 rl = resolve_lateral_nonlinear(cf, s_lat, cos_phi, sin_phi, pen, anchor, anchor_y, inside, mu)
                 z = rl[8]
