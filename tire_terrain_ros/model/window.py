@@ -113,9 +113,10 @@ class ContactWindow:
             self.pen = np.where(self.pen_max > 0.0, self.w.pen_m[self.w._rows, self.idx], geo) if self.history else geo
         return self.cos, self.sin, self.pen  # type: ignore[return-value]
 
-    def _effective(self, geo: Array) -> Array:
+    def _effective(self, geo: Array, cos_phi: Array) -> Array:
         """Penetration the springs see; a spoke over its own rut (pen_max > 0) sees the rut."""
-        return np.where(self.pen_max > 0.0, self.law.effective_penetration(geo, self.pen_max, self.slip_travel), geo)
+        return np.where(self.pen_max > 0.0,
+                        self.law.effective_penetration(geo, self.pen_max, self.slip_travel, cos_phi), geo)
 
     def substep(self, kin: Array, increment: Array, dt: float, last: bool = True) -> None:
         law = self.law
@@ -125,7 +126,7 @@ class ContactWindow:
         pen = geo
         if self.history:
             prev_sin = self._previous()[1]
-            pen = self._effective(geo)
+            pen = self._effective(geo, cos_phi)
         contact = pen > 0.0
         was = self.contact
         dx_hub = increment[0][:, None]
@@ -161,7 +162,11 @@ class ContactWindow:
             tip_move = dx_hub + radius * (sin_phi - prev_sin)
             tip_path = (norm(tip_move, dy_hub) if lateral else np.abs(tip_move)) * contact
             self.shear_travel = self.shear_travel + tip_path
-            mu = law.friction(self.shear_travel, speed)
+            shear_j = self.shear_travel
+            if law.shear:  # at most the path of the soil under the tip since the patch's front passed it
+                shear_j = law.soil_shear(shear_j, np.arctan2(sin_phi, cos_phi), kin[1][:, None], kin[2][:, None],
+                                         radius * kin[5][:, None], kin[7][:, None] if lateral else 0.0)
+            mu = law.friction(shear_j, speed)
         elif law.rate:
             mu = law.friction(None, speed)
         if leaving.any():

@@ -179,9 +179,9 @@ def resolve(cf, nonlinear, cos_phi, sin_phi, pen, anchor, contact, mu):
 
 
 @njit(**_OPTS)
-def effective_penetration(cf, geo, pen_max, slip_travel):
+def effective_penetration(cf, geo, pen_max, slip_travel, cos_phi):
     """Scalar ``SpokeLaw.effective_penetration``: the plastic rut and the soil dug by slip."""
-    rho = cf[RHO]
+    rho = cf[RHO] * (cf[SF_PERP] / (cf[A2] - cf[D] * (cos_phi * cos_phi)) if cf[SF_PERP] > 0.0 else 0.0)
     rut = (geo - rho * pen_max) / (1.0 - rho) if geo < pen_max else geo
     dug = 0.0
     if cf[SLIP_SINK] > 0.0:
@@ -189,6 +189,34 @@ def effective_penetration(cf, geo, pen_max, slip_travel):
     if cf[EXC_D] > 0.0:
         dug = dug + -cf[EXC_D] * math.expm1(-slip_travel / cf[EXC_L])
     return rut - dug
+
+
+@njit(**_OPTS)
+def _element_primitive(psi, k):
+    sin = math.sin(psi)
+    return sin - k * (psi + sin * math.cos(psi)) * 0.5
+
+
+@njit(**_OPTS)
+def soil_shear(radius, shear_travel, phi, height, vx, rim, vy):
+    """Scalar ``SpokeLaw.soil_shear``: the tip's path, at most the soil element's (``soil.soil_shear_path``)."""
+    if vx == 0.0:
+        return shear_travel
+    ahead = -1.0 if vx < 0.0 else 1.0
+    speed = abs(vx)
+    edge = math.acos(min(max(height / radius, -1.0), 1.0))
+    lo = min(max(ahead * phi, -edge), edge)
+    k = ahead * rim / speed
+    root = math.acos(1.0 / k) if k > 1.0 else 0.0
+    c1 = min(max(-root, lo), edge)
+    c2 = min(max(root, lo), edge)
+    g_lo = _element_primitive(lo, k)
+    g1 = _element_primitive(c1, k)
+    g2 = _element_primitive(c2, k)
+    g_hi = _element_primitive(edge, k)
+    along = radius * (abs(g1 - g_lo) + abs(g2 - g1) + abs(g_hi - g2))
+    across = abs(vy) / speed * (radius * (math.sin(edge) - math.sin(lo)))
+    return min(shear_travel, math.hypot(along, across))
 
 
 @njit(**_OPTS)
