@@ -46,11 +46,29 @@ def locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu:
     non-linear terrain spring (resolved in the plane first, :mod:`.law`), the planar bound at the
     friction mu |d_x| and the lateral force the disc leaves.
     """
-    if not np.any(drag_y != 0.0):  # straight drag: the planar bound, operation for operation
-        lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-        if not law.nonlinear:  # a spoke without a forward-slip bound: unbounded stick in contact, none outside
-            lo = np.where(np.isneginf(lo) & ~(pen > 0.0), law.radius * sin_phi, lo)
-        return lo, np.zeros(np.shape(lo))
+    straight = np.broadcast_to(np.asarray(drag_y) == 0.0, np.broadcast_shapes(np.shape(pen), np.shape(drag_y)))
+    if straight.all():
+        return _straight_anchor(law, cos_phi, sin_phi, pen, mu)
+    anchor, lateral = _oblique_anchor(law, cos_phi, sin_phi, pen, mu, drag_x, drag_y)
+    if not straight.any():
+        return anchor, lateral
+    # row by row: a straight row's value is the one it has in a batch of straight rows
+    lo, _ = _straight_anchor(law, cos_phi, sin_phi, pen, mu)
+    return np.where(straight, lo, anchor), np.where(straight, 0.0, lateral)
+
+
+def _straight_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float
+                     ) -> tuple[Array, Array]:
+    """The planar forward-slip bound, for a drag straight ahead (d = (1, 0))."""
+    lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
+    if not law.nonlinear:  # a spoke without a forward-slip bound: unbounded stick in contact, none outside
+        lo = np.where(np.isneginf(lo) & ~(pen > 0.0), law.radius * sin_phi, lo)
+    return lo, np.zeros(np.shape(lo))
+
+
+def _oblique_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float, drag_x: Array,
+                    drag_y: Array) -> tuple[Array, Array]:
+    """The anchor and the lateral force for a drag with a lateral part (d_y != 0)."""
     if law.nonlinear:
         lo, hi = law.bounds(cos_phi, sin_phi, pen, mu * np.abs(drag_x))
         anchor = np.where(drag_x >= 0.0, lo, hi)
