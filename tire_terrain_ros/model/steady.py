@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Mapping
 
 import numpy as np
@@ -208,27 +209,53 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     if np.any(~(locked_travel >= 0.0)):
         raise ValueError(f"locked_travel_m must be >= 0 (inf allowed): got {np.unique(locked_travel)[:5]}")
     lateral = always_3d or bool(np.any(travel_y != 0.0))
-    eta = radius - delta
-    phi0 = np.arccos(eta / radius)
     n = int(n_points)
     if n < 2:  # both ends of the arc are grid points (NumPy's pass and the kernels alike)
         raise ValueError(f"n_points must be an integer >= 2: got {n_points!r}")
+    compiled = compiled_passes(lateral)
+    rolling = ~locked
+    if compiled is None or not rolling.any():
+        sums = _numpy_sums(law, shape, delta, travel, travel_y, omega, locked, locked_travel, n, lateral)
+    elif not locked.any():
+        sums = _compiled_sums(compiled, law, shape, delta, travel, travel_y, omega, n, lateral)
+    else:  # a mixed batch: the rolling rows compiled, the locked ones (the dig loop) through NumPy, put back
+        rows = (int(rolling.sum()),), (int(locked.sum()),)
+        rolled = _compiled_sums(compiled, law.take(rolling, shape), rows[0], delta[rolling], travel[rolling],
+                                travel_y[rolling], omega[rolling], n, lateral)
+        dragged = _numpy_sums(law.take(locked, shape), rows[1], delta[locked], travel[locked], travel_y[locked],
+                              omega[locked], locked[locked], np.broadcast_to(locked_travel, shape)[locked], n, lateral)
+        sums = {}
+        for name in SUMS:
+            sums[name] = np.empty(shape)
+            sums[name][rolling], sums[name][locked] = rolled[name], dragged[name]
+    return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, **sums)
+
+
+#: The integrals of one pass that :func:`_closed` closes, by name.
+SUMS = ("load", "pull", "torque", "loss", "terrain", "stick", "contact_steps", "damping_power", "sinkage", "side",
+        "tau_x", "tau_z")
+
+
+def _compiled_sums(compiled: ModuleType, law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Array,
+                   travel_y: Array, omega: Array, n: int, lateral: bool) -> dict[str, Array]:
+    """The rolling pass's integrals, compiled (the same operations as :func:`_numpy_sums`, point by point)."""
+    if lateral:
+        sums = compiled.steady_sums_3d(law, shape, delta, travel, travel_y, omega, n)
+    else:
+        sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
+        sums = {**sums, "side": np.zeros(shape), "tau_x": np.zeros(shape), "tau_z": np.zeros(shape)}
+    return {name: sums[name] for name in SUMS}
+
+
+def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Array, travel_y: Array, omega: Array,
+                locked: Array, locked_travel: Array, n: int, lateral: bool) -> dict[str, Array]:
+    """The pass's integrals in NumPy, rolling and locked rows alike (the readable reference)."""
+    radius = np.broadcast_to(law.radius, shape)
+    eta = radius - delta
+    phi0 = np.arccos(eta / radius)
     dphi = 2.0 * phi0 / (n - 1)
     weights = np.full(n, 1.0)
     weights[[0, -1]] = 0.5
-
-    compiled = None if locked.any() else compiled_passes(lateral)
-    if compiled is not None:  # the rolling pass, compiled (the same operations, point by point)
-        if lateral:
-            sums = compiled.steady_sums_3d(law, shape, delta, travel, travel_y, omega, n)
-            side, tau_x, tau_z = sums["side"], sums["tau_x"], sums["tau_z"]
-        else:
-            sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
-            side, tau_x, tau_z = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-        return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, sums["load"],
-                       sums["pull"], sums["torque"], sums["loss"], sums["terrain"], sums["stick"],
-                       sums["contact_steps"], sums["damping_power"], sums["sinkage"], side, tau_x, tau_z)
-
     anchor = radius * np.sin(phi0)  # C = P at entry, relative to the hub
     anchor_y = np.zeros(shape)
     inside = np.ones(shape, dtype=bool)
@@ -336,8 +363,9 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
             side += w_j * res.fy
             tau_x += w_j * tx
             tau_z += w_j * tz
-    return _closed(law, shape, radius, delta, slip, omega, travel, travel_y, locked, alpha, load, pull, torque, loss,
-                   terrain, stick, contact_steps, damping_power, sinkage, side, tau_x, tau_z)
+    return {"load": load, "pull": pull, "torque": torque, "loss": loss, "terrain": terrain, "stick": stick,
+            "contact_steps": contact_steps, "damping_power": damping_power, "sinkage": sinkage, "side": side,
+            "tau_x": tau_x, "tau_z": tau_z}
 
 
 def _closed(law: SpokeLaw, shape: tuple[int, ...], radius: Array, delta: Array, slip: Array, omega: Array,
