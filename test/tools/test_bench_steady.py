@@ -24,3 +24,17 @@ def test_figures_per_point_for_both_passes_and_backends():
     table = format_figures(f).splitlines()
     assert table[3].split()[0] == "planar" and table[4].split()[0] == "3-D"
     assert "120 points" in table[0] and "41 grid points" in table[0]
+
+
+def test_figures_of_the_cmu_yawed_table_with_its_locked_rows():
+    """The shipped CMU yawed table: all 162 rows (18 locked) and the locked rows alone, both backends agreeing."""
+    p = TireParams(radius_m=0.5, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.7)
+    f = steady_figures(p, n_points=41, repeats=1)
+    assert (f["yawed_points"], f["yawed_locked_points"]) == (162.0, 18.0)
+    for name in ("yawed", "yawed_locked"):
+        assert f[f"{name}_numpy_us"] > 0.0
+        if available():
+            assert f[f"{name}_kernel_diff"] <= 1e-12
+    table = format_figures(f).splitlines()
+    assert table[5].split()[:2] == ["CMU", "yawed"] and table[6].split()[:2] == ["its", "locked"]
+    assert "18 of them locked" in table[0]

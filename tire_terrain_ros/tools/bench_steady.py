@@ -7,7 +7,10 @@ one call; what it pays is the time per point. Both backends run the same call
 the wall clock and in the process's CPU time, after one untimed call that
 compiles the kernels or loads them from the disk cache. The planar table is
 the 3-D one at zero slip angle (the planar pass); the 3-D table spans slip
-angles 1–12 deg. Printed by ``tire-terrain bench`` and ``bench --lateral``.
+angles 1–12 deg. The CMU yawed table (162 trials at 15-90 deg, 18 of them locked, at
+4 % deflection) mixes locked and rolling rows: its rolling rows run compiled, its locked
+ones through NumPy's locked pass; its "locked" row times those 18 alone. Printed by
+``tire-terrain bench`` and ``bench --lateral``.
 """
 from __future__ import annotations
 
@@ -21,13 +24,17 @@ import numpy as np
 from ..model.kernel import available
 from ..model.kernel.layout import BACKEND_ENV
 from ..model.params import TireParams
-from ..model.steady import SteadyRolling, steady_rolling
+from ..model.steady import SteadyRolling, steady_rolling, steady_state
+from .data.errors import DataError
+from .lateral.cmu import load_yawed_trials
 
 #: The table: deflections [share of R] x slip ratios x slip angles [deg]: 4 x 6 x 5 = 120 points.
 DEFLECTION_SHARES = (0.02, 0.04, 0.06, 0.1)
 SLIPS = (-0.3, -0.1, 0.0, 0.05, 0.15, 0.4)
 SLIP_ANGLES_DEG = (1.0, 3.0, 5.0, 8.0, 12.0)
 SPIN_RATE_RAD_S = 2.0
+#: Deflection of the CMU yawed table's rows [share of R].
+YAWED_DEFLECTION_SHARE = 0.04
 
 
 def _on_backend(backend: str, compute: Callable[[], SteadyRolling]) -> SteadyRolling:
@@ -65,7 +72,22 @@ def steady_figures(params: TireParams, n_points: int = 401, repeats: int = 5) ->
                                              slip_angle_rad=np.zeros(alpha.shape)),
             "3d": lambda: steady_rolling(params, delta, slip, SPIN_RATE_RAD_S, n_points, slip_angle_rad=alpha)}
     out: dict[str, float] = {"points": float(count), "n_points": float(n_points)}
+    counts = {"planar": count, "3d": count}
+    try:
+        trials = load_yawed_trials()
+    except DataError:
+        trials = None
+    if trials is not None:
+        cmu = params.replace(radius_m=trials.radius_m)
+        yawed_delta = np.full(trials.vx_m_s.shape, YAWED_DEFLECTION_SHARE * trials.radius_m)
+        locked = trials.spin_rate_rad_s == 0.0
+        for name, rows in (("yawed", np.ones(locked.shape, dtype=bool)), ("yawed_locked", locked)):
+            runs[name] = (lambda rows=rows: steady_state(cmu, yawed_delta[rows], trials.spin_rate_rad_s[rows],
+                                                         trials.vx_m_s[rows], trials.vy_m_s[rows], n_points))
+            counts[name] = int(rows.sum())
+        out["yawed_points"], out["yawed_locked_points"] = float(locked.size), float(locked.sum())
     for name, compute in runs.items():
+        count = counts[name]
         wall, cpu, ref = _best("numpy", compute, repeats)
         out[f"{name}_numpy_us"], out[f"{name}_numpy_cpu_us"] = wall / count * 1e6, cpu / count * 1e6
         if available():
@@ -94,9 +116,15 @@ def format_figures(f: dict[str, float]) -> str:
              f"grid points along the arc, omega = {SPIN_RATE_RAD_S} rad/s; best call, wall clock (CPU time); diff: "
              f"largest kernel - NumPy difference of load, pull, side force, aligning moment, of the largest load",
              head, "-" * len(head)]
-    for name, label in (("planar", "planar"), ("3d", "3-D")):
+    passes = [("planar", "planar"), ("3d", "3-D")]
+    if "yawed_points" in f:
+        passes += [("yawed", "CMU yawed"), ("yawed_locked", "its locked")]
+        lines[0] += (f"; CMU yawed: the {int(f['yawed_points'])} trials at {YAWED_DEFLECTION_SHARE:.0%} deflection, "
+                     f"{int(f['yawed_locked_points'])} of them locked (rolling rows compiled, locked rows NumPy), and "
+                     f"those locked rows alone")
+    for name, label in passes:
         lines.append(f"{label:>11} {f[f'{name}_kernel_us']:>12.2f} {f[f'{name}_kernel_cpu_us']:>7.2f} "
                      f"{f[f'{name}_numpy_us']:>11.1f} {f[f'{name}_numpy_cpu_us']:>7.1f} "
-                     f"{f[f'{name}_numpy_over_kernel']:>7.0f} {f[f'{name}_numpy_over_kernel_cpu']:>7.0f} "
+                     f"{f[f'{name}_numpy_over_kernel']:>7.1f} {f[f'{name}_numpy_over_kernel_cpu']:>7.1f} "
                      f"{f[f'{name}_kernel_diff']:>8.1e}")
     return "\n".join(lines)
