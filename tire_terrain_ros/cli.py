@@ -61,7 +61,7 @@ def _bench(args: argparse.Namespace) -> int:
 
         modes = {"both": ("timer", "lockstep"), "off": ("timer",), "on": ("lockstep",)}[args.lockstep]
         return bench_node(args.config, duration_s=args.duration, as_json=args.json, null_model=args.null_model,
-                          modes=modes, cpu_wake_latency_us=args.cpu_wake_latency_us)
+                          modes=modes, cpu_wake_latency_us=args.cpu_wake_latency_us, stages=args.stages)
     if args.lateral:
         from .tools.bench_lateral import LateralCase
         from .tools.bench_lateral import main as bench_lateral
@@ -125,6 +125,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cpu-wake-latency-us", type=int, default=-1,
                    help="with --node: the node's cpu_wake_latency_us (0: idle cores poll; default -1: the system's "
                         "idle states)")
+    p.add_argument("--stages", action="store_true",
+                   help="with --node: a node that notes the clock at each stage; prints where the latency of the "
+                        "slowest 2%% of inputs goes")
     p.set_defaults(func=_bench)
     p = model_command("convergence", "dependence of the results on the spoke count and the input rate")
     p.add_argument("--slip-angle-deg", type=float, default=0.0, help="slip angle [deg]: compare F_y and M_z too")

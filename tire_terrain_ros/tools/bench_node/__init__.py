@@ -33,20 +33,25 @@ from ...ros.dds import use_writer_profile
 from ...ros.spin import make_executor
 from ..demo.processes import DemoError, child_env, start_node, stop
 from .driver import WARMUP_S, Driver, bench_params, proc_sample
-from .figures import Figures, figures, format_figures
+from .figures import Figures, figures, format_figures, probe_loads
+from .stages import format_stages, stage_figures
+from .traced_node import MODEL_ENV, TRACE_ENV
 
 NULL_NODE = "tire_terrain_ros.tools.bench_node.null_model"
+TRACED_NODE = "tire_terrain_ros.tools.bench_node.traced_node"
 #: The stepping modes measured, by name: the node's ``lockstep`` parameter.
 MODES = {"timer": False, "lockstep": True}
 
 
 def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null_model: bool = False,
-         modes: tuple[str, ...] = tuple(MODES), cpu_wake_latency_us: int = -1) -> int:
+         modes: tuple[str, ...] = tuple(MODES), cpu_wake_latency_us: int = -1, stages: bool = False) -> int:
     """Run the benchmark in each of ``modes`` and print the figures next to their targets; 0 when all ran.
 
     With ``null_model`` the node steps :class:`~.null_model.NullWheels`: what remains is the
     node's own cost (inputs, publishing, executor, diagnostics). ``cpu_wake_latency_us`` is the
-    node's parameter of that name (-1: the system's idle states).
+    node's parameter of that name (-1: the system's idle states). With ``stages`` the node is
+    :mod:`.traced_node` and each mode's figures are followed by the latency's stages
+    (:mod:`.stages`; under ``"stages"`` in the JSON).
     """
     if duration_s < 5.0:
         raise ValueError(f"--duration {duration_s:g}: the node benchmark needs at least 5 s")
@@ -55,19 +60,21 @@ def main(config_path: str, duration_s: float = 60.0, as_json: bool = False, null
         raise ValueError(f"modes {list(modes)}: each must be one of {', '.join(MODES)}")
     results: dict[str, Figures] = {}
     for mode in modes:
-        result = _run(config_path, duration_s, null_model, MODES[mode], cpu_wake_latency_us)
+        result = _run(config_path, duration_s, null_model, MODES[mode], cpu_wake_latency_us, stages)
         if result is None:
             return 2
         results[mode] = result
         if not as_json:
             print(format_figures(result), flush=True)
+            if stages:
+                print(format_stages(result["stages"]), flush=True)  # type: ignore[typeddict-item]
     if as_json:
         print(json.dumps(results, indent=2))
     return 0
 
 
 def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool,
-         cpu_wake_latency_us: int = -1) -> Figures | None:
+         cpu_wake_latency_us: int = -1, stages: bool = False) -> Figures | None:
     """One node, one mode: its figures, or None (said why) when the node did not start."""
     params, tire = bench_params(config_path, lockstep, cpu_wake_latency_us)
     domain = os.getpid() % 100 + 1
@@ -75,8 +82,11 @@ def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool,
     with tempfile.TemporaryDirectory(prefix="bench_node_") as tmp_dir:
         tmp = Path(tmp_dir)
         (tmp / "params.yaml").write_text(yaml.safe_dump(params, sort_keys=False))
+        trace = tmp / "trace.npz"
+        if stages:
+            os.environ.update({TRACE_ENV: str(trace), MODEL_ENV: "null" if null_model else "spoke"})
         proc = start_node(tmp / "params.yaml", domain, tmp / "node.log",
-                          NULL_NODE if null_model else "tire_terrain_ros.ros.node")
+                          TRACED_NODE if stages else NULL_NODE if null_model else "tire_terrain_ros.ros.node")
         use_writer_profile()  # the driver publishes 1800 inputs a second: its writers tuned as the node's
         context = Context()
         rclpy.init(context=context, domain_id=domain)
@@ -121,4 +131,10 @@ def _run(config_path: str, duration_s: float, null_model: bool, lockstep: bool,
             node.destroy_node()
             rclpy.try_shutdown(context=context)
             stop(proc)
-    return figures(driver, diags, samples, tire, (begin_ns, end_ns), duration_s, null_model, lockstep)
+            for key in (TRACE_ENV, MODEL_ENV):
+                os.environ.pop(key, None)
+        result = figures(driver, diags, samples, tire, (begin_ns, end_ns), duration_s, null_model, lockstep)
+        if stages:
+            result["stages"] = stage_figures(  # type: ignore[typeddict-unknown-key]
+                driver, probe_loads(driver, tire, null_model), (begin_ns, end_ns), trace)
+    return result

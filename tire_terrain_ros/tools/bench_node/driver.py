@@ -113,6 +113,7 @@ class Driver:
                                      QoSProfile(depth=1000), raw=True)
         self.t0 = time.monotonic()
         self.probe: list[tuple[int, int]] = []  # (publish time ns, probe level)
+        self.probe_stamps: list[int] = []  # header stamp [ns] of each probe input
         self.recording = False
         self.timer = node.create_timer(1.0 / INPUT_RATE_HZ, self.publish)
 
@@ -141,6 +142,7 @@ class Driver:
                 now = time.time_ns()
             pose_pub.publish(pose)
         self.probe.append((now, level))
+        self.probe_stamps.append(stamp.sec * _NS + stamp.nanosec)
 
     def ready(self) -> bool:
         pubs = [self.joint_pub, *self.twist_pubs, *self.pose_pubs]
