@@ -120,6 +120,8 @@ class WheelInputs:
         self.resyncs = 0
         #: inputs accepted since the last step (a lock-step set is complete when it holds all of ``kinds``)
         self.since_step: set[str] = set()
+        #: inputs of a set accepted before the last step, which ran while that set was coming in
+        self.before_step: set[str] = set()
 
     @property
     def kinds(self) -> tuple[str, ...]:
