@@ -7,7 +7,9 @@ the node's executor up to the callback), wait ``b - r`` (for the set's other inp
 lock-step, for the next timer tick on the timer), step ``w - b`` (model step and the
 probe wheel's wrench publish, the three wheels before it included) and back ``a - w`` (DDS
 and the driver's executor up to its callback). The step is the one whose stamp the first
-wrench with the probe's load carries.
+wrench with the probe's load carries; an input whose matched step began before the node
+received it (under heavy load, when a wrench of the same level from an older input
+arrives late) is left out.
 """
 from __future__ import annotations
 
@@ -83,6 +85,7 @@ def stage_figures(driver: Driver, loads: list[float], window: tuple[int, int], t
     due, begin, publish, trigger = due[order], begin[order], publish[order], trigger[order]
     step = np.searchsorted(due, rows[:, 2])
     ok = (step < len(due)) & (due[np.minimum(step, len(due) - 1)] == rows[:, 2])
+    ok &= begin[np.minimum(step, len(due) - 1)] >= rx_of  # a step begun before the receipt: the load aliased
     rows, step, rx = rows[ok], step[ok], rx_of[ok]
     ms = {"transport_in": (rx - rows[:, 0]) / 1e6, "wait": (begin[step] - rx) / 1e6,
           "step": (publish[step] - begin[step]) / 1e6, "back": (rows[:, 1] - publish[step]) / 1e6}
