@@ -142,7 +142,7 @@ class StepLoop:
         form a complete set and that step is due within one period."""
         stepper = self.stepper
         schedule = stepper.schedule
-        if schedule.start_ns is None or not stepper.inputs_complete(now):
+        if schedule.start_ns is None or not stepper.inputs_complete():
             return
         if schedule.due(now) or self._jumped_back(now):  # the timer's work
             self.run_due(now, system_clock)

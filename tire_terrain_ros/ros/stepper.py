@@ -36,10 +36,6 @@ from .inputs import KINDS, Drops, InputLimits, WheelInputs, WheelSettings
 __all__ = ["KINDS", "InputLimits", "Schedule", "StepResult", "Stepper", "WheelGroup", "WheelInputs"]
 
 _NS = 1_000_000_000
-#: A lock-step set that a step cut in two (part of it in before the step, the rest after) still
-#: completes when the rest comes within this share of a period of the set's first input: the inputs
-#: of one simulator state come in a burst, the next state's a period later.
-SET_WINDOW_SHARE = 0.5
 
 
 def substep_cost_s(model_factory: Callable[[list[TireParams]], SpokeWheels], tires: list[TireParams],
@@ -172,8 +168,8 @@ class Stepper:
         self.phase_divisor = phase_divisor
         self.limits = limits
         self.dropped = dict.fromkeys(m.DROP_REASONS, 0)  # drops that belong to no wheel
-        #: receipt of the first input of the set the last step found partly in (None: it found none or all)
-        self._cut_began_ns: int | None = None
+        #: header stamp of the set the last step found partly in (None: it found none, all, or mixed stamps)
+        self._cut_stamp_ns: int | None = None
 
     def _build_groups(self) -> list[WheelGroup]:
         by_spokes: dict[int, list[WheelInputs]] = {}
@@ -239,32 +235,40 @@ class Stepper:
         self.by_name[name].height(msg, now_ns, drops)
         return drops
 
-    def inputs_complete(self, now_ns: int) -> bool:
+    def inputs_complete(self) -> bool:
         """Whether every input of every wheel has been accepted since the last step (a lock-step set), or,
-        when that step ran while a set was coming in, since the step before, all within
-        :data:`SET_WINDOW_SHARE` of a period of the set's first input (``now_ns``: the node's clock).
+        when that step ran while a set was coming in, since the step before with the set's header stamp.
 
         Without the second case a timer step that falls inside a set's burst of messages would hold
-        the set's wrench back to the next grid time, up to a period; bounded by the window, a set that
-        lost a message does not pair with the next state's first message for good.
+        the set's wrench back to the next grid time, up to a period. The stamp tells the rest of that
+        set from the next state's messages, so a set that lost a message never pairs with them.
         """
-        began = self._cut_began_ns
-        if began is None or now_ns - began > self.schedule.dt_ns * SET_WINDOW_SHARE:
-            return all(len(w.since_step) == len(w.kinds) for w in self.wheels)
-        return all(len(w.since_step | w.before_step) == len(w.kinds) for w in self.wheels)
+        if all(len(w.since_step) == len(w.kinds) for w in self.wheels):
+            return True
+        stamp = self._cut_stamp_ns
+        if stamp is None:
+            return False
+        for w in self.wheels:
+            if len(w.since_step | w.before_step) != len(w.kinds):
+                return False
+            inputs = w.inputs
+            if any(inputs[k].stamp_ns != stamp for k in w.since_step):
+                return False
+        return True
 
     def _close_set(self) -> None:
-        """At a step: a set it finds partly in stays open (:meth:`inputs_complete`), any other is done."""
+        """At a step: a set it finds partly in, all of one stamp, stays open (:meth:`inputs_complete`);
+        any other is done."""
         wheels = self.wheels
-        partial = any(w.since_step for w in wheels) and not all(
-            len(w.since_step | w.before_step) == len(w.kinds) for w in wheels)
+        stamps = {w.inputs[k].stamp_ns for w in wheels for k in w.since_step}
+        partial = len(stamps) == 1 and not self.inputs_complete()
         if partial:
-            self._cut_began_ns = min(w.inputs[k].received_ns or 0 for w in wheels for k in w.since_step)
+            self._cut_stamp_ns = stamps.pop()
             for w in wheels:
                 w.before_step, w.since_step = w.since_step, w.before_step
                 w.since_step.clear()
         else:
-            self._cut_began_ns = None
+            self._cut_stamp_ns = None
             for w in wheels:
                 w.since_step.clear()
                 w.before_step.clear()
@@ -280,7 +284,7 @@ class Stepper:
             for wheel in self.wheels:
                 wheel.forget_times()
         self.schedule.start(now_ns)
-        self._cut_began_ns = None
+        self._cut_stamp_ns = None
         for group in self.groups:
             kin = np.array([w.kinematics(now_ns, 0.0) for w in group.wheels]).T
             group.model.reset(x_m=kin[0], height_m=kin[1], spin_rad=kin[4], vx_m_s=kin[2], vz_m_s=kin[3],
