@@ -16,7 +16,8 @@ Timing: the model advances in fixed steps dt = 1/rate_hz on the node's clock (si
 time with ``use_sim_time``). Step k falls at start + k dt; a timer runs every step
 that is due (:mod:`.step_loop`: catch-up limits, overruns, skipped and catch-up steps).
 With ``lockstep`` an input that completes a set (every input of every wheel received
-since the last step) runs the next step at once, up to one period before its due time,
+since the last step, or, when that step ran while the set came in, the set's rest with
+its header stamp: :meth:`.Stepper.inputs_complete`) runs the next step at once, up to one period before its due time,
 so a simulator that sends its state at the step rate gets the wrench without waiting
 for the grid. A step whose substeps would take longer than ``step_budget_share`` x dt
 runs fewer of them and is counted as degraded. Outputs are stamped with their step's time.

@@ -3,7 +3,8 @@
 :class:`StepLoop` runs what the node's step timer and its inputs ask for. On the timer,
 every step that is due runs, at most :data:`MAX_CATCH_UP` and :data:`CATCH_UP_WALL_S`
 of wall time per call (the rest are skipped and counted). With ``lockstep``, an input
-that completes a set (every input of every wheel accepted since the last step) runs the
+that completes a set (:meth:`.Stepper.inputs_complete`: every input of every wheel accepted
+since the last step, or a set a timer step cut in two, by its header stamp) runs the
 next step at once, if it is due within one period dt; the timer then finds it done. A
 step that misses its deadline (on the system clock: finished later than one period
 after its due time; on either clock: took longer than dt of wall time) is an overrun; a
