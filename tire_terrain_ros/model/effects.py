@@ -11,7 +11,9 @@ energy balance of the wheel and of the steady pass: its work is booked
   carries k_f⊥ (z / (R/10))^(n-1) z at compression z, in series with the tyre, so
   a rigid wheel's spoke load goes as pi^n (:mod:`.law`).
 - ``plastic_ratio`` rho in [0, 1): terrain that does not recover; unloading from
-  the deepest penetration leaves a permanent set rho x pi_max (compaction, rut).
+  the deepest penetration leaves a permanent set of rho times the terrain's
+  compression there (compaction, rut; a rigid tyre's pi_max, nothing on rigid ground):
+  the terrain unloads along a line of slope k_f⊥ / (1 - rho) (:mod:`.law`).
 - ``slip_sinkage``: terrain dug away per metre of the tip's path over the soil (slip-sinkage) [m/m].
 - ``excavation_depth_m`` D, ``excavation_scale_m`` L: saturating slip sinkage
   (Lyasko 2010); the path j of a spoke's tip over the soil digs D (1 - exp(-j/L)) (:mod:`.soil`).
@@ -27,7 +29,10 @@ energy balance of the wheel and of the steady pass: its work is booked
   It acts on the hub, like the bulldozing resistance, and grows with sinkage
   and slip angle (:func:`side_wedge_force`).
 - ``shear_length_m`` K: Janosi–Hanamoto; the friction limit builds up as
-  mu (1 - exp(-j/K)) with the tip's shear travel j since contact onset [m] (0 = Coulomb).
+  mu (1 - exp(-j/K)) with the shear displacement j [m] (0 = Coulomb): the tip's path
+  over the ground since contact onset (Wong's form for a driven wheel), at most the
+  path of the soil under it since the patch's front edge passed over it (Wong's skid
+  form: a braked wheel; a locked one has j = R (sin phi0 - sin phi)) (:mod:`.soil`).
 - ``rate_friction``: slip-rate dependent friction, mu (1 + c ln(1 + |v|/v_ref))
   with the tip's sliding speed v over the ground; ``rate_friction_ref_m_s`` = v_ref.
 - ``grouser_height_m`` h, ``grouser_count`` n: grousers bearing on the soil in the
@@ -82,7 +87,7 @@ FIELD_LIMITS: dict[str, tuple[float, float, bool, bool]] = {
 }
 FIELD_DOCS: dict[str, str] = {
     "sinkage_exponent": "Bekker pressure-sinkage exponent n of the terrain's normal spring (1 = linear)",
-    "plastic_ratio": "share of the deepest penetration that stays as a rut on unloading, in [0, 1)",
+    "plastic_ratio": "share of the terrain's deepest compression that stays as a rut on unloading, in [0, 1)",
     "slip_sinkage": "soil dug from under a spoke per metre of its tip's path over the soil [m/m], unbounded",
     "excavation_depth_m": "saturating slip sinkage: depth D a spoke's slip digs at most [m] (0 = off)",
     "excavation_scale_m": "tip path over the soil over which the excavation builds up, D (1 - exp(-j/L)) [m]",
@@ -90,7 +95,8 @@ FIELD_DOCS: dict[str, str] = {
     "soil_wedge_weight_n_m3": "Bekker soil wedge: b gamma K_gamma, the weight term times width [N/m³]",
     "soil_wedge_cohesion_n_m2": "Bekker soil wedge: 2 b c K_c, the cohesion term times width [N/m²]",
     "side_wedge_n_m3": "side-wall soil wedge against lateral sliding: gamma K_p of the passive pressure [N/m³]",
-    "shear_length_m": "Janosi-Hanamoto shear length K of the friction build-up [m] (0 = Coulomb)",
+    "shear_length_m": "Janosi-Hanamoto shear length K of the friction build-up mu (1 - exp(-j/K)) over the shear "
+                      "displacement j of the soil [m] (0 = Coulomb)",
     "rate_friction": "slip-rate gain c of friction, mu (1 + c ln(1 + |v|/v_ref))",
     "rate_friction_ref_m_s": "reference sliding speed v_ref of the rate gain [m/s]",
     "grouser_height_m": "grouser (lug) height h [m] (0 = smooth wheel)",
