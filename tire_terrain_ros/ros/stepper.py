@@ -168,6 +168,8 @@ class Stepper:
         self.phase_divisor = phase_divisor
         self.limits = limits
         self.dropped = dict.fromkeys(m.DROP_REASONS, 0)  # drops that belong to no wheel
+        #: header stamp of the set the last step found partly in (None: it found none, all, or mixed stamps)
+        self._cut_stamp_ns: int | None = None
 
     def _build_groups(self) -> list[WheelGroup]:
         by_spokes: dict[int, list[WheelInputs]] = {}
@@ -234,8 +236,42 @@ class Stepper:
         return drops
 
     def inputs_complete(self) -> bool:
-        """Whether every input of every wheel has been accepted since the last step (a lock-step set)."""
-        return all(len(w.since_step) == len(w.kinds) for w in self.wheels)
+        """Whether every input of every wheel has been accepted since the last step (a lock-step set), or,
+        when that step ran while a set was coming in, since the step before with the set's header stamp.
+
+        Without the second case a timer step that falls inside a set's burst of messages would hold
+        the set's wrench back to the next grid time, up to a period. The stamp tells the rest of that
+        set from the next state's messages, so a set that lost a message never pairs with them.
+        """
+        if all(len(w.since_step) == len(w.kinds) for w in self.wheels):
+            return True
+        stamp = self._cut_stamp_ns
+        if stamp is None:
+            return False
+        for w in self.wheels:
+            if len(w.since_step | w.before_step) != len(w.kinds):
+                return False
+            inputs = w.inputs
+            if any(inputs[k].stamp_ns != stamp for k in w.since_step):
+                return False
+        return True
+
+    def _close_set(self) -> None:
+        """At a step: a set it finds partly in, all of one stamp, stays open (:meth:`inputs_complete`);
+        any other is done."""
+        wheels = self.wheels
+        stamps = {w.inputs[k].stamp_ns for w in wheels for k in w.since_step}
+        partial = len(stamps) == 1 and not self.inputs_complete()
+        if partial:
+            self._cut_stamp_ns = stamps.pop()
+            for w in wheels:
+                w.before_step, w.since_step = w.since_step, w.before_step
+                w.since_step.clear()
+        else:
+            self._cut_stamp_ns = None
+            for w in wheels:
+                w.since_step.clear()
+                w.before_step.clear()
 
     # -- stepping -------------------------------------------------------------------------
 
@@ -248,6 +284,7 @@ class Stepper:
             for wheel in self.wheels:
                 wheel.forget_times()
         self.schedule.start(now_ns)
+        self._cut_stamp_ns = None
         for group in self.groups:
             kin = np.array([w.kinematics(now_ns, 0.0) for w in group.wheels]).T
             group.model.reset(x_m=kin[0], height_m=kin[1], spin_rad=kin[4], vx_m_s=kin[2], vz_m_s=kin[3],
@@ -264,8 +301,7 @@ class Stepper:
         k, t_ns, dt = self.schedule.advance()
         errors: list[KinematicsError] = []
         degraded = False
-        for wheel in self.wheels:
-            wheel.since_step.clear()
+        self._close_set()
         for group in self.groups:
             kins = [w.kinematics(t_ns, dt) for w in group.wheels]
             model = group.model
