@@ -1,5 +1,6 @@
 """A batch with locked rows: the rolling rows through the compiled pass, the locked ones through NumPy's."""
 import dataclasses
+import types
 
 import numpy as np
 import pytest
@@ -15,6 +16,7 @@ from tire_terrain_ros.model.loading import compiled_passes
 from tire_terrain_ros.model.locked import locked_anchor
 
 from .test_kernel import on_both_backends, tolerance, tyres
+from .test_kernel_steady3d import assert_steady_agree
 
 needs_numba = pytest.mark.skipif(not available(), reason="numba cannot be imported here")
 FIELDS = [f.name for f in dataclasses.fields(steady.SteadyRolling)]
@@ -74,15 +76,27 @@ def test_a_mixed_batch_splits_and_agrees(lateral, effects):
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(data=st.data(), lateral=st.booleans())
 def test_a_mixed_batch_of_random_tyres_splits_and_agrees(data, lateral):
-    """Random parameter sets (variant, damping, effects): the locked rows are NumPy's, bit for bit, the rolling
-    rows agree with NumPy's to the kernels' tolerance."""
+    """Random parameter sets (variant, damping, effects): the locked rows are NumPy's, bit for bit (with the
+    non-linear terrain spring to 1e-12: its Newton solve stops when the whole batch has converged, so a row's
+    last iterate depends on the rows beside it), the rolling rows agree with NumPy's to the kernels' tolerance."""
     p = data.draw(tyres(360))
     delta, omega, vx, vy = hub_table(lateral)
     delta = delta / 0.3 * 0.5 * p.radius_m
     locked = omega == 0.0
     ref, fast = on_both_backends(lambda: steady_state(p, delta, omega, vx, vy, n_points=101, locked_travel_m=0.05))
-    assert_rows(fast, ref, locked, exact=True)
-    assert_rows(fast, ref, ~locked, exact=False, rel=tolerance([p]))
+    newton = SpokeLaw.build([p], 1.0).nonlinear
+    if newton:
+        assert_steady_agree(rows_of(ref, locked), rows_of(fast, locked), p.radius_m,
+                            float(np.max(ref.spin_rate_rad_s[locked])), 1e-12)
+    else:
+        assert_rows(fast, ref, locked, exact=True)
+    assert_steady_agree(rows_of(ref, ~locked), rows_of(fast, ~locked), p.radius_m, float(omega.max()),
+                        tolerance([p]))
+
+
+def rows_of(result, rows: np.ndarray) -> types.SimpleNamespace:
+    """The fields of a result on ``rows``."""
+    return types.SimpleNamespace(**{name: np.broadcast_to(getattr(result, name), rows.shape)[rows] for name in FIELDS})
 
 
 @needs_numba
