@@ -37,9 +37,9 @@ def hub_table(lateral: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return 0.004 + 0.001 * i, omega, speed * np.cos(beta), -speed * np.sin(beta)
 
 
-def assert_rows(result, expected, rows: np.ndarray, exact: bool, rel: float = 0.0) -> None:
+def assert_rows(result, expected, rows: np.ndarray, exact: bool, rel: float = 0.0, scale: float | None = None) -> None:
     """Every field of ``result`` on ``rows`` against ``expected`` (of the whole batch, or of those rows alone):
-    bit for bit, or to ``rel`` of the field's largest finite magnitude."""
+    bit for bit, or to ``rel`` of ``scale`` (default: the field's largest finite magnitude)."""
     for name in FIELDS:
         got = np.broadcast_to(getattr(result, name), rows.shape)[rows]
         want = np.asarray(getattr(expected, name))
@@ -47,8 +47,8 @@ def assert_rows(result, expected, rows: np.ndarray, exact: bool, rel: float = 0.
         if exact:
             np.testing.assert_array_equal(got, want, err_msg=name)
         else:
-            scale = float(np.max(np.abs(want[np.isfinite(want)]), initial=0.0)) or 1.0
-            np.testing.assert_allclose(got, want, rtol=0.0, atol=rel * scale, err_msg=name)
+            own = float(np.max(np.abs(want[np.isfinite(want)]), initial=0.0)) or 1.0
+            np.testing.assert_allclose(got, want, rtol=0.0, atol=rel * (own if scale is None else scale), err_msg=name)
 
 
 @needs_numba
@@ -85,9 +85,10 @@ def test_a_mixed_batch_of_random_tyres_splits_and_agrees(data, lateral):
     locked = omega == 0.0
     ref, fast = on_both_backends(lambda: steady_state(p, delta, omega, vx, vy, n_points=101, locked_travel_m=0.05))
     newton = SpokeLaw.build([p], 1.0).nonlinear
-    if newton:
-        assert_steady_agree(rows_of(ref, locked), rows_of(fast, locked), p.radius_m,
-                            float(np.max(ref.spin_rate_rad_s[locked])), 1e-12)
+    if newton:  # scales: the batch's largest load (a locked row may be dug out: no load), times R omega for powers
+        load = float(np.abs(ref.load_n).max())
+        assert_rows(fast, ref, locked, exact=False, rel=1e-12,
+                    scale=load * max(1.0, p.radius_m * float(np.max(ref.spin_rate_rad_s))))
     else:
         assert_rows(fast, ref, locked, exact=True)
     assert_steady_agree(rows_of(ref, ~locked), rows_of(fast, ~locked), p.radius_m, float(omega.max()),
