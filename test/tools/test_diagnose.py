@@ -152,6 +152,36 @@ def test_a_candidate_that_worsens_a_component_is_not_named(folder, base):
     assert decide(fair) and not fair.worsened
 
 
+def test_a_gain_that_holds_row_by_row_is_named_on_four_test_days_and_one_days_gain_is_not(folder, base):
+    # four test days, each with its own level (a zero per day): the rows of a day share that level, the
+    # misfit the candidate removes is in every row. The sign-flip test over 4 units cannot go below 1/16.
+    data = load_steady_csv(steady_table(folder / "layout.csv", 3), base.radius_m)
+    days = np.array([f"day{k % 4}" for k in range(len(data))])
+    model = SteadyModel(data, base, noise_levels(data), days, "load")
+    assert model.n_stat == 4 and not model.stat_rows
+    rng = np.random.default_rng(12)
+    cell = model.res_unit * 2 + (model.res_component == "sinkage")
+    level = rng.normal(0.0, 4.0, 8)[cell]  # a zero per day and component, 4 noise units
+    misfit = np.where((model.res_row // 4) % 2 == 0, 2.5, -2.5)  # a shape within each day (its rows alternate)
+    r_base = level + misfit + rng.normal(0.0, 1.0, model.n_res)
+    r_new = level + rng.normal(0.0, 1.0, model.n_res)
+    s = score(Score("fix", "test", ("fix",), heldout=r_new), model, r_base, seed=0)
+    s.p_holm = min(1.0, 15 * s.p_value)  # as if corrected over 15 candidates and pairs
+    assert s.test == "within" and s.p_sign > 0.05 and s.units_better >= 3  # the old clause fails here
+    assert s.dof > 10 and s.p_holm <= 0.05 and s.significant and decide(s)
+    # the same gain on one day only: 1 of 4 units better, not named whatever its size
+    one = score(Score("one", "test", ("one",), heldout=np.where(model.res_unit == 0, r_new, r_base)), model,
+                r_base, seed=0)
+    one.p_holm = one.p_value
+    assert one.material and one.units_better == 1 and not one.significant and not decide(one)
+    assert "1 of 4 units better" in one.why_not()
+    # a model no better than the baseline (independent noise of the same size) is not named
+    same = score(Score("same", "test", ("same",), heldout=level + misfit + rng.normal(0.0, 1.0, model.n_res)),
+                 model, r_base, seed=0)
+    same.p_holm = same.p_value
+    assert not decide(same)
+
+
 # ----------------------------------------------------------------------------- structure no candidate has
 
 
