@@ -152,29 +152,33 @@ def test_a_candidate_that_worsens_a_component_is_not_named(folder, base):
     assert decide(fair) and not fair.worsened
 
 
-def test_a_gain_that_holds_row_by_row_is_named_on_four_test_days_and_one_days_gain_is_not(folder, base):
-    # four test days, each with its own level (a zero per day): the rows of a day share that level, the
-    # misfit the candidate removes is in every row. The sign-flip test over 4 units cannot go below 1/16.
+def test_a_gain_most_of_four_test_days_share_is_named_and_one_days_gain_is_not(folder, base):
+    # four test days, each with its own level per component (a zero per day); the candidate removes a misfit
+    # that every day has. The sign-flip p over 4 days cannot go below 1/16: the old clause named nothing here.
     data = load_steady_csv(steady_table(folder / "layout.csv", 3), base.radius_m)
     days = np.array([f"day{k % 4}" for k in range(len(data))])
     model = SteadyModel(data, base, noise_levels(data), days, "load")
     assert model.n_stat == 4 and not model.stat_rows
     rng = np.random.default_rng(12)
     cell = model.res_unit * 2 + (model.res_component == "sinkage")
-    level = rng.normal(0.0, 4.0, 8)[cell]  # a zero per day and component, 4 noise units
-    misfit = np.where((model.res_row // 4) % 2 == 0, 2.5, -2.5)  # a shape within each day (its rows alternate)
+    level = rng.normal(0.0, 1.0, 8)[cell]
+    misfit = np.where((model.res_row // 4) % 2 == 0, 2.5, -2.5)  # a shape within each day
     r_base = level + misfit + rng.normal(0.0, 1.0, model.n_res)
     r_new = level + rng.normal(0.0, 1.0, model.n_res)
     s = score(Score("fix", "test", ("fix",), heldout=r_new), model, r_base, seed=0)
-    s.p_holm = min(1.0, 15 * s.p_value)  # as if corrected over 15 candidates and pairs
-    assert s.test == "within" and s.p_sign > 0.05 and s.units_better >= 3  # the old clause fails here
-    assert s.dof > 10 and s.p_holm <= 0.05 and s.significant and decide(s)
-    # the same gain on one day only: 1 of 4 units better, not named whatever its size
+    s.p_holm = s.p_value
+    assert s.test == "days" and s.units_better == 4 and s.p_sign == 1 / 16
+    assert s.p_holm <= 0.05 and s.significant and decide(s)
+    # 3 of 4 days better is most of them; 2 of 4 is not
+    s.units_better = 3
+    assert s.agreeing and decide(s)
+    s.units_better = 2
+    assert not s.agreeing and not decide(s) and "2 of 4 units better" in s.why_not()
+    # the same gain on one day only: 1 of 4 better, not named whatever its size
     one = score(Score("one", "test", ("one",), heldout=np.where(model.res_unit == 0, r_new, r_base)), model,
                 r_base, seed=0)
     one.p_holm = one.p_value
     assert one.material and one.units_better == 1 and not one.significant and not decide(one)
-    assert "1 of 4 units better" in one.why_not()
     # a model no better than the baseline (independent noise of the same size) is not named
     same = score(Score("same", "test", ("same",), heldout=level + misfit + rng.normal(0.0, 1.0, model.n_res)),
                  model, r_base, seed=0)

@@ -20,8 +20,8 @@ from tire_terrain_ros.tools.ident.frames import (SOLVE_TOL, choose_frame, slip_i
                                                  steady_forces, thesis_slip)
 from tire_terrain_ros.tools.ident.noise import condition_labels, noise_level, pooled_spread
 from tire_terrain_ros.tools.ident.params import Param
-from tire_terrain_ros.tools.ident.resample import (block_permutations, eta_squared, holm, level_within_t_pvalue,
-                                                   paired_t_pvalue, permutation_pvalue, sign_flip_pvalue)
+from tire_terrain_ros.tools.ident.resample import (block_permutations, eta_squared, holm, paired_t_pvalue,
+                                                   permutation_pvalue, sign_flip_pvalue)
 from tire_terrain_ros.tools.ident.solver import BatchProblem, Task, evaluate, jacobians, solve_batch
 from tire_terrain_ros.tools.ident.units import ROWS, choose_units, kfold
 
@@ -268,53 +268,6 @@ def test_paired_t_and_holm_against_hand_values():
     assert paired_t_pvalue(d) == pytest.approx(stats.ttest_1samp(d, 0.0, alternative="greater").pvalue, rel=1e-12)
     adjusted = holm([0.01, 0.04, 0.03, 0.5])
     assert adjusted == pytest.approx([0.04, 0.09, 0.09, 0.5])
-
-
-def _days(sizes, groups=2):
-    unit = np.repeat(np.arange(len(sizes)), sizes)
-    n = unit.size
-    return (np.tile(unit, groups), np.repeat(np.arange(groups), n), np.tile(np.arange(n), groups))
-
-
-def test_level_within_test_is_the_unit_levels_test_or_the_rows_test_at_its_two_limits():
-    rng = np.random.default_rng(3)
-    units, groups, rows = _days([6, 7, 5, 8])
-    cells = units * 2 + groups
-    levels = rng.normal(0.0, 2.0, 8)[cells]
-    noise = rng.normal(0.0, 1.0, units.size)
-    # a model that removes each day's level and nothing else: no within gain, the t test of the 4 days' gains
-    p, dof, share = level_within_t_pvalue(levels + noise, noise + 0.0, units, groups, rows)
-    gain = [sum(np.sum(cells == c) * (np.mean((levels + noise)[cells == c]) ** 2 - np.mean(noise[cells == c]) ** 2)
-                for c in (2 * u, 2 * u + 1)) for u in range(4)]
-    assert dof == pytest.approx(3.0) and share == pytest.approx(1.0)
-    assert p == pytest.approx(stats.ttest_1samp(gain, 0.0, alternative="greater").pvalue, rel=1e-9)
-    # every day's levels zero in both: the within part alone; its sum is the whole gain, its terms N - U
-    def centred(x):
-        return x - np.array([x[cells == c].mean() for c in range(8)])[cells]
-    before, after = centred(rng.normal(0.0, 2.0, units.size)), centred(rng.normal(0.0, 1.0, units.size))
-    p, dof, share = level_within_t_pvalue(before, after, units, groups, rows)
-    assert dof == pytest.approx(26 - 4 - 1) and share < 1e-12
-    assert 0.0 < p < 1e-3
-    # levels set aside: the same p whatever the levels
-    assert level_within_t_pvalue(before + levels, after - levels, units, groups, rows, levels=False)[0] == \
-        pytest.approx(p, rel=1e-9)
-    # a single unit or one row per unit: undefined, never significant
-    assert level_within_t_pvalue(np.ones(4), np.zeros(4), np.zeros(4), np.zeros(4), np.arange(4))[0] == 1.0
-    assert level_within_t_pvalue(np.ones(4), np.zeros(4), np.arange(4), np.zeros(4), np.arange(4))[0] == 1.0
-
-
-def test_level_within_test_keeps_its_level_with_four_units_and_large_day_levels():
-    rng = np.random.default_rng(8)
-    for day_sd in (0.0, 1.0, 6.0):  # no, a moderate and a dominating level per day; no true gain
-        hits = 0
-        for _ in range(1500):
-            units, groups, rows = _days(rng.integers(5, 9, 4))
-            level = rng.normal(0.0, day_sd, (4, 2))[units, groups]
-            before = level + rng.normal(0.0, 1.0, units.size)
-            after = level + rng.normal(0.0, 1.0, units.size)
-            p = [level_within_t_pvalue(before, after, units, groups, rows, lv)[0] for lv in (True, False)]
-            hits += min(1.0, 2.0 * min(p)) <= 0.05
-        assert hits / 1500 <= 0.05 + 3 * np.sqrt(0.05 * 0.95 / 1500)
 
 
 def test_permutation_test_finds_a_factor_and_not_noise():

@@ -13,9 +13,8 @@ Pipeline:
    best three. Tests and intervals resample whole held-out units when the
    baseline's held-out residual differs between them beyond what the commanded
    conditions explain (permutation within conditions, p <= :data:`UNIT_EFFECT_P`),
-   else single rows (more power, rows then being exchangeable); in the first case a steady table's gains are
-   tested on its rows with a random intercept per unit. A candidate or pair is named only by the naming rule
-   of :mod:`.scoring`; Holm's correction runs over all of them.
+   else single rows (more power, rows then being exchangeable). A candidate or pair is named only by the
+   naming rule of :mod:`.scoring`; Holm's correction runs over all of them.
 4. The held-out residual of the named explanation (or of the baseline) is tested
    for structure against every factor (:mod:`.structure`).
 5. Verdict: *explained* (nothing significant is left; with nothing named, the
@@ -278,8 +277,8 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
                   f"the held-out unit (permutation p = {clustering:.2g})") if model.stat_rows else
                  (f"intervals resample whole held-out units ({units.name}, {model.n_stat})"
                   + (f": the baseline's held-out residual differs between them (permutation p = {clustering:.2g}); "
-                     "gains are tested on the rows with a random intercept per held-out unit, and most units "
-                     "must agree" if data.kind == "steady" else "; gains are tested on them")))
+                     "gains are tested over them, more than half of them agreeing" if data.kind == "steady" else
+                     "; gains are tested over them")))
     notes += [f"noise of {q}: {s.sd * QUANTITIES[q][2]:.3g} {QUANTITIES[q][1]} ({s.source}"
               + (f", {s.dof} dof)" if s.dof else ")") for q, s in noise.items() if q in model.components]
     bar("done", 1.0)

@@ -13,22 +13,18 @@ intervals from a bootstrap over held-out units. A candidate is **named** only if
    - where the statistical unit is the row (the baseline's held-out residual shows
      no effect of the held-out unit), the paired sign-flip randomisation test of the
      per-row differences of squared error;
-   - in a steady table whose rows share an effect of their held-out unit (a test
-     day's zeros and jitter), each unit's residual is split into its level per
-     component and the rows' deviations from it
-     (:func:`..ident.resample.level_within_t_pvalue`): the trials of a day share
-     the day's level but carry their own repeat noise about it. The gain in the
-     whole error (levels over units, deviations over rows, Welch-Satterthwaite)
-     and the gain in the error of the shape within units (over rows) are both
-     tested, Bonferroni-combined (twice the smaller p). So a gain that holds row
-     by row is not capped at the resolution of 4-6 test days, and one carried by
-     the days' levels is tested at the units' resolution. Most units agree when
-     the candidate lowers the held-out squared error in more than half of them
-     (3 of 4, 3 of 5, 4 of 6);
-   - in a time series (contiguous blocks, rows correlated in time), the t test of
-     the per-block log ratio of squared error (baseline over candidate,
-     scale-free, so a block with a large error does not dominate), with most
-     blocks agreeing (their sign-flip p <= :data:`ALPHA`, uncorrected),
+   - where it is a held-out unit (the baseline's held-out residual differs between
+     them, as with a sinkage and force zero per test day), the one-sided t test of
+     the per-unit log ratio of squared error (baseline over candidate, scale-free,
+     so a unit with a large error does not dominate). The trials of a day are not
+     independent draws: beside the day's level they share the error of the fold
+     fit that predicts them (a shape over slip), so the day is the unit of the
+     test. Most units must agree: in a steady table (4-6 test days, where the
+     sign-flip p over days cannot go below 1/16 with 4 of them, nor below 0.05
+     with 5 unless every day agrees) the candidate lowers the held-out squared
+     error in more than half of the days (3 of 4, 3 of 5, 4 of 6); in a time
+     series (contiguous blocks) the blocks' sign-flip p <= :data:`ALPHA`,
+     uncorrected,
 3. it worsens no component beyond its interval: for no component does the 95 %
    interval of (held-out RMS after / before) lie above 1 (by more than
    :data:`WORSE_MARGIN`, so that a consistent but immaterial change does not count),
@@ -58,7 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..ident.params import Param
-from ..ident.resample import (bootstrap_index, holm, level_within_t_pvalue, paired_t_pvalue, percentile_interval,
+from ..ident.resample import (bootstrap_index, holm, paired_t_pvalue, percentile_interval,
                               sign_flip_pvalue, unit_sums)
 from .forward import ForwardModel
 from .samples import QUANTITIES
@@ -128,10 +124,10 @@ class Score:
         ci95: bootstrap 95 % interval of the improvement (held-out units resampled).
         p_value: one-sided p of "no better than the baseline" (module docstring); p_holm after Holm's
             correction; p_sign the sign-flip randomisation p of the per-unit differences (consistency).
-        test: which test gave p_value: 'rows' (sign-flip over rows), 'within' (levels over held-out
-            units, deviations from them over rows) or 'units' (log ratios over held-out units); dof the
-            degrees of freedom of the smaller of its two p ('within'); units_better / units_tested: held-out
-            units whose squared error it lowers.
+        test: which test gave p_value: 'rows' (sign-flip over rows), 'days' (log ratios over the held-out
+            units of a steady table, most of them agreeing) or 'blocks' (log ratios over the time blocks of
+            a series, their sign-flip p agreeing); units_better / units_tested: held-out units whose squared
+            error it lowers.
         changes: per component, held-out RMS before (baseline) and after.
         at_bound: its parameters that end on a bound in the fit to all data (weaker evidence).
         stand_in: its strengths that end on their far bound in the fit to all data (rule 4: not named).
@@ -157,7 +153,6 @@ class Score:
     p_holm: float = math.nan
     p_sign: float = math.nan
     test: str = ""
-    dof: float = math.nan
     units_better: int = 0
     units_tested: int = 0
     changes: dict[str, Change] = field(default_factory=dict)
@@ -170,8 +165,8 @@ class Score:
 
     @property
     def agreeing(self) -> bool:
-        """Most held-out units agree: more than half improve (within test), else sign-flip p <= ALPHA."""
-        if self.test == "within":
+        """Most held-out units agree: more than half improve (a steady table's days), else sign-flip p <= ALPHA."""
+        if self.test == "days":
             return bool(2 * self.units_better > self.units_tested)
         return bool(self.p_sign <= ALPHA)
 
@@ -210,10 +205,9 @@ class Score:
         if self.shadowed_by:
             reasons.append(f"takes the part of the error the stand-in {self.shadowed_by} absorbs")
         if not self.significant:
-            agree = (f"{self.units_better} of {self.units_tested} units better" if self.test == "within" else
+            agree = (f"{self.units_better} of {self.units_tested} units better" if self.test == "days" else
                      f"units agreeing: sign-flip p = {self.p_sign:.2g}")
-            test = f", {self.dof:.0f} dof" if self.test == "within" and math.isfinite(self.dof) else ""
-            reasons.append(f"not beyond noise (Holm p = {self.p_holm:.2g}{test}, {agree})")
+            reasons.append(f"not beyond noise (Holm p = {self.p_holm:.2g}, {agree})")
         if len(self.candidates) > 1 and math.isfinite(self.beyond_best) and not self.nameable and not reasons:
             reasons.append("no better than its better member")
         return "; ".join(reasons)
@@ -236,10 +230,10 @@ def references(model: ForwardModel) -> dict[str, tuple[float, str]]:
 
 
 def test_kind(model: ForwardModel) -> str:
-    """'rows', 'within' (a steady table whose rows share a level per held-out unit) or 'units'."""
+    """'rows', 'days' (the held-out units of a steady table) or 'blocks' (the time blocks of a series)."""
     if model.stat_rows:
         return "rows"
-    return "within" if model.data.kind == "steady" else "units"
+    return "days" if model.data.kind == "steady" else "blocks"
 
 
 @dataclass(frozen=True)
@@ -249,13 +243,12 @@ class Gain:
     test: str
     p_value: float
     p_sign: float
-    dof: float = math.nan
     units_better: int = 0
     units_tested: int = 0
 
     @property
     def agreeing(self) -> bool:
-        if self.test == "within":
+        if self.test == "days":
             return bool(2 * self.units_better > self.units_tested)
         return bool(self.p_sign <= ALPHA)
 
@@ -270,12 +263,7 @@ def gain_test(model: ForwardModel, r_before: Array, r_after: Array, seed: int) -
         return Gain(kind, flips, flips)
     seen = np.bincount(model.res_unit, minlength=n_units) > 0
     better, tested = int(np.sum((a > b) & seen)), int(seen.sum())
-    if kind == "units":
-        return Gain(kind, log_ratio_pvalue(a, b), flips, units_better=better, units_tested=tested)
-    parts = [level_within_t_pvalue(r_before, r_after, model.res_unit, model.res_component, model.res_row, levels)
-             for levels in (True, False)]
-    p, dof, _ = min(parts, key=lambda t: t[0])
-    return Gain(kind, min(1.0, 2.0 * p), flips, dof, better, tested)
+    return Gain(kind, log_ratio_pvalue(a, b), flips, better, tested)
 
 
 def compare(model: ForwardModel, r_before: Array, r_after: Array, seed: int, draws: int = BOOTSTRAP
@@ -317,20 +305,20 @@ def score(s: Score, model: ForwardModel, r_base: Array, seed: int) -> Score:
     r = s.heldout
     s.heldout_sse = float(np.sum(r ** 2))
     s.improvement, s.ci95, g, s.changes = compare(model, r_base, r, seed)
-    s.p_value, s.p_sign, s.test, s.dof, s.units_better, s.units_tested = (g.p_value, g.p_sign, g.test, g.dof,
-                                                                           g.units_better, g.units_tested)
+    s.p_value, s.p_sign, s.test, s.units_better, s.units_tested = (g.p_value, g.p_sign, g.test, g.units_better,
+                                                                    g.units_tested)
     return s
 
 
 def beyond(model: ForwardModel, r_base: Array, r_ref: Array, r_new: Array, seed: int) -> tuple[float, float]:
-    """Share of the baseline's squared error that ``r_new`` removes beyond ``r_ref``, and its p (rule 2's test
-    of ``r_new`` against ``r_ref``; 1 unless most held-out units agree, or, for log ratios over units, the
-    larger of the t and sign-flip p)."""
+    """Share of the baseline's squared error that ``r_new`` removes beyond ``r_ref``, and its p: rule 2's test
+    of ``r_new`` against ``r_ref`` (over a steady table's days 1 unless most of them agree; over a series'
+    blocks the larger of the t and sign-flip p)."""
     a, b, c = (float(np.sum(r ** 2)) for r in (r_base, r_ref, r_new))
     g = gain_test(model, r_ref, r_new, seed)
-    if g.test == "units":
+    if g.test == "blocks":
         p = max(g.p_value, g.p_sign)
-    elif g.test == "within":
+    elif g.test == "days":
         p = g.p_value if g.agreeing else 1.0
     else:
         p = g.p_value

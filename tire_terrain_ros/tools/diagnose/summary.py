@@ -73,7 +73,6 @@ class ScoreSummary(TypedDict):
     p_holm: float | None
     p_sign: float | None
     test: str
-    dof: float | None
     units_better: int
     units_tested: int
     significant: bool
@@ -177,7 +176,7 @@ def score_dict(s: Score, mean_load: float) -> ScoreSummary:
     return {"name": s.name, "label": s.label, "candidates": list(s.candidates), "n_extra": s.n_extra,
             "applicable": s.applicable, "reason": s.reason, "improvement": num(s.improvement),
             "ci95": [num(v) for v in s.ci95], "p_value": num(s.p_value), "p_holm": num(s.p_holm),
-            "p_sign": num(s.p_sign), "test": s.test, "dof": num(s.dof), "units_better": s.units_better,
+            "p_sign": num(s.p_sign), "test": s.test, "units_better": s.units_better,
             "units_tested": s.units_tested, "significant": s.significant, "passes_rule": s.nameable,
             "why_not": s.why_not(),
             "trade": s.trade() if s.changes else "", "fitted": own, "at_bound": list(s.at_bound),

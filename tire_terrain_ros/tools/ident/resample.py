@@ -9,9 +9,6 @@ not independent, so every interval and test here resamples units, not rows:
   randomisation test cannot go below 1 / 2^units);
 - :func:`sign_flip_pvalue`: the paired randomisation test of the same hypothesis
   (exact by enumeration up to 16 units), which asks that most units agree;
-- :func:`level_within_t_pvalue`: the same hypothesis for rows that share a level
-  per unit (a test day's zeros and jitter) but carry their own noise about it:
-  the gain in the levels is tested over units, the gain within units over rows;
 - :func:`permutation_pvalue`: structure of a residual against a factor (the
   share of its variance that the factor's bins explain, eta squared), with rows,
   or contiguous blocks of a time series, permuted;
@@ -95,75 +92,6 @@ def paired_t_pvalue(diff: ArrayLike) -> float:
     if sd <= 1e-15 * max(abs(mean), 1e-300):
         return 0.0 if mean > 0 else 1.0
     return float(stats.t.sf(mean / (sd / math.sqrt(d.size)), d.size - 1))
-
-
-def level_within_t_pvalue(before: ArrayLike, after: ArrayLike, units: ArrayLike, groups: ArrayLike,
-                          rows: ArrayLike, levels: bool = True) -> tuple[float, float, float]:
-    """One-sided p of "``after`` has a smaller sum of squares than ``before``" for residuals of rows in units.
-
-    Each unit's residual of each group (a component) is split into its level (the mean over the unit's
-    entries of that group) and the deviations from it. The sum of squares splits exactly into a level
-    part, n (level^2) per unit and group, and a within part, the squared deviations. Rows of one unit share
-    its level (a test day's zeros and jitter), not their deviations, which carry the rows' own repeat noise.
-    So the gain in the within part is a sum over rows (its variance from the spread of its terms in an
-    orthonormal basis of each unit's deviations, about N - U terms) and the gain in the level part a sum
-    over units (from the spread of the per-unit gains, U - 1 dof); their sum is tested by Welch's t with
-    Satterthwaite's degrees of freedom. A gain in the shape within units is thus not capped at the
-    resolution of a few units, and a gain in the levels is tested at the units' resolution. With
-    ``levels`` False only the within part is tested (the error of the shape within units, the units'
-    levels set aside).
-
-    Args:
-        before, after: residual entries (same layout).
-        units, groups, rows: per entry its unit, its group (component) and its row; a row's entries are
-            summed (they may share the row's noise).
-
-    Returns:
-        (p, degrees of freedom, the level part's share of the variance of the gain); p = 1 where undefined.
-    """
-    b, a = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
-    ok = np.isfinite(b) & np.isfinite(a)
-    b, a = b[ok], a[ok]
-    _, unit = np.unique(np.asarray(units)[ok], return_inverse=True)
-    _, group = np.unique(np.asarray(groups)[ok], return_inverse=True)
-    _, row = np.unique(np.asarray(rows)[ok], return_inverse=True)
-    n_units, n_rows = (int(unit.max()) + 1, int(row.max()) + 1) if b.size else (0, 0)
-    if n_units < 2 or n_rows <= n_units:
-        return 1.0, math.nan, math.nan
-    _, cell = np.unique(unit * (int(group.max()) + 1) + group, return_inverse=True)
-    count = np.bincount(cell).astype(float)
-    level_b, level_a = np.bincount(cell, weights=b) / count, np.bincount(cell, weights=a) / count
-    cell_unit = np.zeros(cell.max() + 1, dtype=np.int64)
-    cell_unit[cell] = unit
-    level_gain = np.bincount(cell_unit, weights=count * (level_b ** 2 - level_a ** 2), minlength=n_units)
-    if not levels:
-        level_gain = np.zeros(n_units)
-    # the n deviations of a cell from its level have n - 1 degrees of freedom: an orthonormal (Helmert) basis
-    # of them gives n - 1 independent terms (normal repeat noise), the same for both residuals
-    order = np.lexsort((row, cell))
-    c, r_b, r_a = cell[order], b[order], a[order]
-    start = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    pos = np.arange(c.size) - np.repeat(start, np.diff(np.r_[start, c.size]))
-    k = pos[pos > 0].astype(float)
-
-    def helmert(x: Array) -> Array:
-        before_sum = np.cumsum(x) - x
-        before_sum = before_sum - np.repeat(before_sum[start], np.diff(np.r_[start, c.size]))
-        return ((before_sum - pos * x)[pos > 0]) / np.sqrt(k * (k + 1.0))
-
-    term = helmert(r_b) ** 2 - helmert(r_a) ** 2
-    _, key = np.unique(cell_unit[c[pos > 0]] * (int(pos.max()) + 1) + pos[pos > 0], return_inverse=True)
-    within = np.bincount(key, weights=term)  # a unit's components with the same basis index share a row's noise
-    if within.size < 2:
-        return 1.0, math.nan, math.nan
-    total = float(within.sum() + level_gain.sum())
-    var_w = within.size * float(np.var(within, ddof=1))
-    var_l = n_units * float(np.var(level_gain, ddof=1))
-    var = var_w + var_l
-    if var <= 1e-24 * max(total ** 2, 1e-300):
-        return (0.0 if total > 0 else 1.0), math.nan, math.nan
-    dof = var ** 2 / (var_w ** 2 / (within.size - 1) + var_l ** 2 / (n_units - 1))
-    return float(stats.t.sf(total / math.sqrt(var), dof)), float(dof), var_l / var
 
 
 def two_sided_t_pvalue(values: ArrayLike) -> float:
