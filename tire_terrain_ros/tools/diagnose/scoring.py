@@ -229,7 +229,7 @@ def references(model: ForwardModel) -> dict[str, tuple[float, str]]:
     return out
 
 
-def test_kind(model: ForwardModel) -> str:
+def gain_kind(model: ForwardModel) -> str:
     """'rows', 'days' (the held-out units of a steady table) or 'blocks' (the time blocks of a series)."""
     if model.stat_rows:
         return "rows"
@@ -258,7 +258,7 @@ def gain_test(model: ForwardModel, r_before: Array, r_after: Array, seed: int) -
     units, n_units = model.stat_unit, model.n_stat
     a, b = unit_sums(r_before ** 2, units, n_units), unit_sums(r_after ** 2, units, n_units)
     flips = sign_flip_pvalue(a - b, seed=seed)
-    kind = test_kind(model)
+    kind = gain_kind(model)
     if kind == "rows":
         return Gain(kind, flips, flips)
     seen = np.bincount(model.res_unit, minlength=n_units) > 0
