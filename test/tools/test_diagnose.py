@@ -30,7 +30,7 @@ from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
 from tire_terrain_ros.tools.diagnose.candidates import base_parameters, cause, library, limited
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
-from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score, shadow, strength_on_bound
+from tire_terrain_ros.tools.diagnose.scoring import Score, beyond, decide, score, shadow, strength_on_bound
 from tire_terrain_ros.tools.diagnose.structure import factors, structure
 from tire_terrain_ros.tools.ident.frames import SOLVE_TOL, solve_deflection
 
@@ -184,6 +184,10 @@ def test_a_gain_most_of_four_test_days_share_is_named_and_one_days_gain_is_not(f
                  model, r_base, seed=0)
     same.p_holm = same.p_value
     assert not decide(same)
+    # a pair or a rival beyond another explanation: the same clause (4 days, the sign-flip alone cannot pass)
+    gain, p = beyond(model, r_base, r_base, r_new, seed=0)
+    assert gain == pytest.approx(s.improvement) and p == pytest.approx(s.p_value) and p <= 0.05
+    assert beyond(model, r_base, r_base, np.where(model.res_unit == 0, r_new, r_base), seed=0)[1] == 1.0
 
 
 # ----------------------------------------------------------------------------- structure no candidate has
