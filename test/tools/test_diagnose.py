@@ -30,7 +30,7 @@ from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
 from tire_terrain_ros.tools.diagnose.candidates import base_parameters, cause, library, limited
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
-from tire_terrain_ros.tools.diagnose.scoring import Score, decide, score, shadow, strength_on_bound
+from tire_terrain_ros.tools.diagnose.scoring import Score, beyond, decide, score, shadow, strength_on_bound
 from tire_terrain_ros.tools.diagnose.structure import factors, structure
 from tire_terrain_ros.tools.ident.frames import SOLVE_TOL, solve_deflection
 
@@ -150,6 +150,44 @@ def test_a_candidate_that_worsens_a_component_is_not_named(folder, base):
     fair = score(Score("fair", "test", ("fair",), heldout=np.where(trac, r_new, r_base)), model, r_base, seed=0)
     fair.p_holm = fair.p_value
     assert decide(fair) and not fair.worsened
+
+
+def test_a_gain_most_of_four_test_days_share_is_named_and_one_days_gain_is_not(folder, base):
+    # four test days, each with its own level per component (a zero per day); the candidate removes a misfit
+    # that every day has. The sign-flip p over 4 days cannot go below 1/16: the old clause named nothing here.
+    data = load_steady_csv(steady_table(folder / "layout.csv", 3), base.radius_m)
+    days = np.array([f"day{k % 4}" for k in range(len(data))])
+    model = SteadyModel(data, base, noise_levels(data), days, "load")
+    assert model.n_stat == 4 and not model.stat_rows
+    rng = np.random.default_rng(12)
+    cell = model.res_unit * 2 + (model.res_component == "sinkage")
+    level = rng.normal(0.0, 1.0, 8)[cell]
+    misfit = np.where((model.res_row // 4) % 2 == 0, 2.5, -2.5)  # a shape within each day
+    r_base = level + misfit + rng.normal(0.0, 1.0, model.n_res)
+    r_new = level + rng.normal(0.0, 1.0, model.n_res)
+    s = score(Score("fix", "test", ("fix",), heldout=r_new), model, r_base, seed=0)
+    s.p_holm = s.p_value
+    assert s.test == "days" and s.units_better == 4 and s.p_sign == 1 / 16
+    assert s.p_holm <= 0.05 and s.significant and decide(s)
+    # 3 of 4 days better is most of them; 2 of 4 is not
+    s.units_better = 3
+    assert s.agreeing and decide(s)
+    s.units_better = 2
+    assert not s.agreeing and not decide(s) and "2 of 4 units better" in s.why_not()
+    # the same gain on one day only: 1 of 4 better, not named whatever its size
+    one = score(Score("one", "test", ("one",), heldout=np.where(model.res_unit == 0, r_new, r_base)), model,
+                r_base, seed=0)
+    one.p_holm = one.p_value
+    assert one.material and one.units_better == 1 and not one.significant and not decide(one)
+    # a model no better than the baseline (independent noise of the same size) is not named
+    same = score(Score("same", "test", ("same",), heldout=level + misfit + rng.normal(0.0, 1.0, model.n_res)),
+                 model, r_base, seed=0)
+    same.p_holm = same.p_value
+    assert not decide(same)
+    # a pair or a rival beyond another explanation: the same clause (4 days, the sign-flip alone cannot pass)
+    gain, p = beyond(model, r_base, r_base, r_new, seed=0)
+    assert gain == pytest.approx(s.improvement) and p == pytest.approx(s.p_value) and p <= 0.05
+    assert beyond(model, r_base, r_base, np.where(model.res_unit == 0, r_new, r_base), seed=0)[1] == 1.0
 
 
 # ----------------------------------------------------------------------------- structure no candidate has
