@@ -185,17 +185,21 @@ def test_kernel_agrees_with_numpy_phase_for_phase(data, spokes, n_wheels, deflec
     assert_agree(ref, fast, float(radius.max()), tolerance(params))
 
 
+#: Fixed strengths of each effect alone: a deterministic check of each code path.
+EFFECT_VALUES = {
+    "sinkage_exponent": {"sinkage_exponent": 1.4}, "plastic": {"plastic_ratio": 0.3},
+    "slip_sinkage": {"slip_sinkage": 0.05}, "excavation": {"excavation_depth_m": 0.02, "excavation_scale_m": 0.03},
+    "bulldozing": {"bulldozing_n_m2": 2e5}, "soil_wedge": {"soil_wedge_weight_n_m3": 4e4,
+                                                           "soil_wedge_cohesion_n_m2": 2e3},
+    "side_wedge": {"side_wedge_n_m3": 4e4}, "shear": {"shear_length_m": 0.02},
+    "rate_friction": {"rate_friction": 0.1, "rate_friction_ref_m_s": 0.01},
+    "grouser_thrust": {"grouser_height_m": 0.02, "grouser_count": 20}}
+
+
 @pytest.mark.parametrize("name", sorted(EFFECTS))
 def test_each_effect_agrees(name):
     """Every effect on its own, at a braking and a driving slip, so each code path runs."""
-    values = {  # fixed values: a deterministic check of each path
-        "sinkage_exponent": {"sinkage_exponent": 1.4}, "plastic": {"plastic_ratio": 0.3},
-        "slip_sinkage": {"slip_sinkage": 0.05}, "excavation": {"excavation_depth_m": 0.02, "excavation_scale_m": 0.03},
-        "bulldozing": {"bulldozing_n_m2": 2e5}, "soil_wedge": {"soil_wedge_weight_n_m3": 4e4,
-                                                               "soil_wedge_cohesion_n_m2": 2e3},
-        "side_wedge": {"side_wedge_n_m3": 4e4}, "shear": {"shear_length_m": 0.02},
-        "rate_friction": {"rate_friction": 0.1, "rate_friction_ref_m_s": 0.01},
-        "grouser_thrust": {"grouser_height_m": 0.02, "grouser_count": 20}}[name]
+    values = EFFECT_VALUES[name]
     base = TireParams(radius_m=0.5, spokes=180, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6,
                       c1=200.0, c2=400.0)
     params = [base.replace(effects=Effects(**values)), base.replace(effects=Effects(**values), mu=0.4)]

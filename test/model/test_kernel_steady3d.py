@@ -13,7 +13,7 @@ from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.loading import compiled_passes
 
 from ..conftest import REPO_ROOT
-from .test_kernel import EFFECTS, STEADY_FIELDS, on_both_backends, tolerance, tyres
+from .test_kernel import EFFECT_VALUES, EFFECTS, STEADY_FIELDS, on_both_backends, tolerance, tyres
 
 pytestmark = pytest.mark.skipif(not available(), reason="numba cannot be imported here")
 
@@ -84,14 +84,7 @@ def test_each_effect_agrees_in_3d(name):
     """Every effect on its own, on a tyre stiff laterally and an isotropic one, a braking, a small and a driving
     slip at a small and a large slip angle, so each code path (disc's Newton steps and safeguard, the isotropic closed form,
     the non-linear law's lateral spring) runs."""
-    values = {
-        "sinkage_exponent": {"sinkage_exponent": 1.4}, "plastic": {"plastic_ratio": 0.3},
-        "slip_sinkage": {"slip_sinkage": 0.05}, "excavation": {"excavation_depth_m": 0.02, "excavation_scale_m": 0.03},
-        "bulldozing": {"bulldozing_n_m2": 2e5}, "soil_wedge": {"soil_wedge_weight_n_m3": 4e4,
-                                                               "soil_wedge_cohesion_n_m2": 2e3},
-        "side_wedge": {"side_wedge_n_m3": 4e4}, "shear": {"shear_length_m": 0.02},
-        "rate_friction": {"rate_friction": 0.1, "rate_friction_ref_m_s": 0.01},
-        "grouser_thrust": {"grouser_height_m": 0.02, "grouser_count": 20}}[name]
+    values = EFFECT_VALUES[name]
     tractor = TireParams(radius_m=0.5, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6,
                          c1=200.0, c2=400.0, k_w_lat=1e6, effects=Effects(**values))
     isotropic = TireParams(radius_m=0.3, spokes=360, k_w_par=3e5, k_w_perp=3e5, k_f_par=2e5, k_f_perp=4e5, mu=0.5,
