@@ -27,7 +27,8 @@ from tire_terrain_ros.tools.data.errors import DataError
 from tire_terrain_ros.tools.diagnose import cli, diagnose, load_mcap, load_steady_csv
 from tire_terrain_ros.tools.diagnose.diagnose import VERDICTS, _rivals, _verdict, ambiguity_text, pair_pool
 from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
-from tire_terrain_ros.tools.diagnose.candidates import base_parameters, cause, library, limited
+from tire_terrain_ros.tools.diagnose.candidates import (RATE_FRICTION_MAX, base_parameters, cause, library,
+                                                         limited)
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
 from tire_terrain_ros.tools.diagnose.scoring import Score, beyond, decide, score, shadow, strength_on_bound
@@ -499,6 +500,14 @@ def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_n
     assert strength_on_bound(damping.params, top, dict(damping.null)) == ["c1", "c2"]
     assert limited(damping.params) == [] and limited(plastic.params) == list(plastic.params)
     assert limited(offset.params) == list(offset.params)
+    # the slip-rate friction's gain is a physical limit (an order of magnitude above measured soil rate effects),
+    # its reference speed a shape: a gain on its top bound is a stand-in, a reference speed there is not
+    rate = lib["rate_friction"]
+    gain, ref = rate.params
+    assert limited(rate.params) == [gain] and gain.upper == RATE_FRICTION_MAX == 1.0
+    assert strength_on_bound(limited(rate.params), {gain.name: gain.upper, ref.name: 0.5 * ref.upper},
+                             dict(rate.null)) == [gain.name]
+    assert strength_on_bound(limited(rate.params), {gain.name: 0.4, ref.name: ref.upper}, dict(rate.null)) == []
     rng = np.random.default_rng(5)
     r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
     s = score(Score("offset", "test", ("offset",), heldout=rng.normal(0.0, 1.0, model.n_res)), model, r_base, 0)

@@ -53,16 +53,34 @@ SEPARATE = {
 }
 
 
+#: Largest gain c of the slip-rate friction mu (1 + c ln(1 + v/v_ref)), a physical limit. Measured rate effects
+#: in soil shear and soil-metal sliding are small per e-fold of speed: the friction angle of sand and clay does
+#: not depend on the rate over 0.0015-5 m/s sliding speed, only the cohesion grows, with log rate (Stafford and
+#: Tanner 1983, Soil & Tillage Res. 3, 245-260 and 321-330); undrained clay strength gains 5-20 % per decade of
+#: strain rate (Graham, Crooks and Bell 1983, Geotechnique 33, 327-340; Kulhawy and Mayne 1990, EPRI EL-6800);
+#: residual strength in ring shear rises at first at fast rates, then may fall below the slow value (Tika and
+#: Vaughan 1996, Geotechnique 46, 197-233); rate-and-state friction of granular gouge has a - b ~ 0.01 per
+#: e-fold (Marone 1998, Annu. Rev. Earth Planet. Sci. 26, 643-696). In this form that is c = 0.01-0.09 (c ln 10
+#: per decade). The limit, 1.0 (friction up by 2.3 mu per decade of slip speed), lies an order of magnitude above
+#: the largest of them, so that any rate strengthening a soil can show stays nameable (the blind suite's
+#: power-law rate_strength, c <= 0.6 at p 0.25-0.6, needs c ~ 0.1-0.5 here, about 1 only at p 0.6 and c 0.6); a
+#: fit that wants more is a stand-in for a cause of another shape (slower shear mobilisation at low slip, a
+#: velocity-proportional resistance), whose size says nothing of a rate effect.
+RATE_FRICTION_MAX = 1.0
+
 #: Strengths whose bounds are physical limits rather than search ranges: a working sensor's zero error is
-#: under half the load and its gain within 0.5-2, a permanent set is less than the penetration. A fit that
-#: ends on one of them is a stand-in (:mod:`.scoring`, rule 4). The bounds of the soil and rate effects only
-#: bound the search: a form that fits its cause badly may need a large size, which says nothing of the cause.
-PHYSICAL_LIMITS = ("obs.offset_", "obs.gain_", "effects.plastic_ratio")
+#: under half the load and its gain within 0.5-2, a permanent set is less than the penetration, the slip-rate
+#: friction's gain is at most :data:`RATE_FRICTION_MAX`. A fit that ends on one of them is a stand-in
+#: (:mod:`.scoring`, rule 4). The bounds of the other soil effects only bound the search: a form that fits
+#: its cause badly may need a large size, which says nothing of the cause.
+PHYSICAL_LIMITS = ("obs.offset_", "obs.gain_", "effects.plastic_ratio", "effects.rate_friction")
 
 
 def limited(params: Sequence[Param]) -> list[Param]:
-    """The parameters among ``params`` whose bounds are physical limits (:data:`PHYSICAL_LIMITS`)."""
-    return [p for p in params if p.name.startswith(PHYSICAL_LIMITS)]
+    """The parameters among ``params`` whose bounds are physical limits (:data:`PHYSICAL_LIMITS`: an entry ending
+    in '_' names a family of per-channel parameters, any other one parameter, not its shape parameters)."""
+    return [p for p in params if any(p.name.startswith(k) if k.endswith("_") else p.name == k
+                                     for k in PHYSICAL_LIMITS)]
 
 
 def cause(candidate: str) -> str:
@@ -180,7 +198,7 @@ def library(data: Measured, frame: str, components: Sequence[str], base_effects:
                   (_p("effects.shear_length_m", 0.2 * r * math.sin(s.half_contact_rad), 0.0, 2.0 * r, 0.05 * r,
                       unit="m"),), {"effects.shear_length_m": 0.0}),
         Candidate("rate_friction", "slip-rate dependent friction mu (1 + c ln(1 + v/v_ref))", "physical",
-                  (_p("effects.rate_friction", 0.05, 0.0, 3.0, 0.05, unit="1"),
+                  (_p("effects.rate_friction", 0.05, 0.0, RATE_FRICTION_MAX, 0.05, unit="1"),
                    _p("effects.rate_friction_ref_m_s", 0.1 * v, 1e-3 * v, 10.0 * v, log=True, unit="m/s")),
                   {"effects.rate_friction": 0.0}),
         Candidate("offset", "sensor offset per channel" + (" (the load offset on the imposed load)"
