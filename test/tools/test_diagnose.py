@@ -27,8 +27,8 @@ from tire_terrain_ros.tools.data.errors import DataError
 from tire_terrain_ros.tools.diagnose import cli, diagnose, load_mcap, load_steady_csv
 from tire_terrain_ros.tools.diagnose.diagnose import VERDICTS, _rivals, _verdict, ambiguity_text, pair_pool
 from tire_terrain_ros.tools.diagnose.forward import SteadyModel, noise_levels
-from tire_terrain_ros.tools.diagnose.candidates import (RATE_FRICTION_MAX, base_parameters, cause, library,
-                                                         limited)
+from tire_terrain_ros.tools.diagnose.candidates import (GAIN_RANGE, RATE_FRICTION_MAX, base_parameters, cause,
+                                                         library, limited)
 from tire_terrain_ros.tools.diagnose.measured import Topics, load_cmu, load_cmu_yawed
 from tire_terrain_ros.tools.diagnose.run import run_diagnosis
 from tire_terrain_ros.tools.diagnose.scoring import Score, beyond, decide, score, shadow, strength_on_bound
@@ -508,6 +508,14 @@ def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_n
     assert strength_on_bound(limited(rate.params), {gain.name: gain.upper, ref.name: 0.5 * ref.upper},
                              dict(rate.null)) == [gain.name]
     assert strength_on_bound(limited(rate.params), {gain.name: 0.4, ref.name: ref.upper}, dict(rate.null)) == []
+    # a channel's gain relative to the load is bounded by what a calibrated sensor can be off (ten times its
+    # accuracy): a gain that wants to go past 0.8 or 1.25 is a stand-in, one within is not
+    sensor = lib["gain"]
+    assert all((p.lower, p.upper) == GAIN_RANGE == (0.8, 1.25) for p in sensor.params)
+    assert limited(sensor.params) == list(sensor.params)
+    low = {p.name: p.lower for p in sensor.params}
+    assert strength_on_bound(sensor.params, low, dict(sensor.null)) == [p.name for p in sensor.params]
+    assert strength_on_bound(sensor.params, {k: 0.9 for k in low}, dict(sensor.null)) == []
     rng = np.random.default_rng(5)
     r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
     s = score(Score("offset", "test", ("offset",), heldout=rng.normal(0.0, 1.0, model.n_res)), model, r_base, 0)

@@ -67,11 +67,18 @@ SEPARATE = {
 #: fit that wants more is a stand-in for a cause of another shape (slower shear mobilisation at low slip, a
 #: velocity-proportional resistance), whose size says nothing of a rate effect.
 RATE_FRICTION_MAX = 1.0
+#: Range of a tangential channel's gain relative to the load channel, a physical limit. A strain-gauge load cell
+#: or a six-axis force-torque sensor in calibration is within 1-2 % of full scale in every channel, so the
+#: ratio of two channels' gains is within a few per cent of 1; 0.8-1.25 allows ten times that. A larger ratio is
+#: no sensor's drift but a wrong unit, lever arm or mounting, which a check with a known weight finds; a fit
+#: that wants it is a stand-in for a cause of another shape (a stress distribution that changes with slip, a
+#: coupled channel), not a gain.
+GAIN_RANGE = (0.8, 1.25)
 
 #: Strengths whose bounds are physical limits rather than search ranges: a working sensor's zero error is
-#: under half the load and its gain within 0.5-2, a permanent set is less than the penetration, the slip-rate
-#: friction's gain is at most :data:`RATE_FRICTION_MAX`. A fit that ends on one of them is a stand-in
-#: (:mod:`.scoring`, rule 4). The bounds of the other soil effects only bound the search: a form that fits
+#: under half the load and its gain within :data:`GAIN_RANGE`, a permanent set is less than the penetration,
+#: the slip-rate friction's gain is at most :data:`RATE_FRICTION_MAX`. A fit that ends on one of them is a
+#: stand-in (:mod:`.scoring`, rule 4). The bounds of the other soil effects only bound the search: a form that fits
 #: its cause badly may need a large size, which says nothing of the cause.
 PHYSICAL_LIMITS = ("obs.offset_", "obs.gain_", "effects.plastic_ratio", "effects.rate_friction")
 
@@ -205,7 +212,7 @@ def library(data: Measured, frame: str, components: Sequence[str], base_effects:
                                                            if frame == "load" else ""), "measurement",
                   tuple(offset_param(q) for q in offsets), {f"obs.offset_{q}": 0.0 for q in offsets}),
         Candidate("gain", "sensor gain of the tangential channels relative to the load", "measurement",
-                  tuple(_p(f"obs.gain_{q}", 1.0, 0.5, 2.0, 0.02, kind="measurement", unit="1") for q in tangential),
+                  tuple(_p(f"obs.gain_{q}", 1.0, *GAIN_RANGE, 0.02, kind="measurement", unit="1") for q in tangential),
                   {f"obs.gain_{q}": 1.0 for q in tangential}, bool(tangential),
                   "" if tangential else "no tangential channel is measured"),
         Candidate("lag", "sensor lag (first-order, time constant lag_s)", "measurement",
