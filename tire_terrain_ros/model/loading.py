@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .contact import compliances, effective_stiffness
-from .kernel import kernels, resolve_backend, steady_3d
+from .kernel import kernels, locked_steady, resolve_backend, steady_3d
 from .kernel.layout import BACKEND_ENV
 from .law import SpokeLaw
 from .params import TireParams
@@ -31,6 +31,14 @@ def compiled_passes(lateral: bool = False) -> ModuleType | None:
     if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) != "numba":
         return None
     return steady_3d() if lateral else kernels()
+
+
+def compiled_locked_pass() -> ModuleType | None:
+    """The compiled locked-wheel steady pass's module (``locked_sums``, planar and 3-D); None where NumPy runs
+    (Numba missing or ``TIRE_TERRAIN_BACKEND=numpy``), as :func:`compiled_passes`."""
+    if resolve_backend(os.environ.get(BACKEND_ENV, "auto")) != "numba":
+        return None
+    return locked_steady()
 
 
 def law_shapes(law: SpokeLaw) -> list[tuple[int, ...]]:

@@ -19,8 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .effects import side_wedge_force
 from .law import SpokeLaw
-from .loading import (LoadDeflection, compiled_passes, critical_mu_of_angle, law_shapes, load_deflection,
-                      load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
+from .loading import (LoadDeflection, compiled_locked_pass, compiled_passes, critical_mu_of_angle, law_shapes,
+                      load_deflection, load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
 from .locked import locked_anchor, locked_penetration
 from .params import TireParams
 from .soil import wedge_direction, wedge_resistance
@@ -213,17 +213,21 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     if n < 2:  # both ends of the arc are grid points (NumPy's pass and the kernels alike)
         raise ValueError(f"n_points must be an integer >= 2: got {n_points!r}")
     compiled = compiled_passes(lateral)
+    dragging = compiled_locked_pass() if compiled is not None else None
     rolling = ~locked
-    if compiled is None or not rolling.any():
+    if compiled is None or dragging is None:
         sums = _numpy_sums(law, shape, delta, travel, travel_y, omega, locked, locked_travel, n, lateral)
     elif not locked.any():
         sums = _compiled_sums(compiled, law, shape, delta, travel, travel_y, omega, n, lateral)
-    else:  # a mixed batch: the rolling rows compiled, the locked ones (the dig loop) through NumPy, put back
+    elif not rolling.any():
+        sums = _locked_sums(dragging, law, shape, delta, travel, travel_y, omega, locked_travel, n, lateral)
+    else:  # a mixed batch: the rolling rows through the rolling pass, the locked ones through the locked pass
         rows = (int(rolling.sum()),), (int(locked.sum()),)
         rolled = _compiled_sums(compiled, law.take(rolling, shape), rows[0], delta[rolling], travel[rolling],
                                 travel_y[rolling], omega[rolling], n, lateral)
-        dragged = _numpy_sums(law.take(locked, shape), rows[1], delta[locked], travel[locked], travel_y[locked],
-                              omega[locked], locked[locked], np.broadcast_to(locked_travel, shape)[locked], n, lateral)
+        dragged = _locked_sums(dragging, law.take(locked, shape), rows[1], delta[locked], travel[locked],
+                               travel_y[locked], omega[locked], np.broadcast_to(locked_travel, shape)[locked], n,
+                               lateral)
         sums = {}
         for name in SUMS:
             sums[name] = np.empty(shape)
@@ -244,6 +248,14 @@ def _compiled_sums(compiled: ModuleType, law: SpokeLaw, shape: tuple[int, ...], 
     else:
         sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
         sums = {**sums, "side": np.zeros(shape), "tau_x": np.zeros(shape), "tau_z": np.zeros(shape)}
+    return {name: sums[name] for name in SUMS}
+
+
+def _locked_sums(compiled: ModuleType, law: SpokeLaw, shape: tuple[int, ...], delta: Array, drag_x: Array,
+                 drag_y: Array, omega: Array, locked_travel: Array, n: int, lateral: bool) -> dict[str, Array]:
+    """The locked pass's integrals, compiled (the locked rows of :func:`_numpy_sums`, point by point)."""
+    sums = compiled.locked_sums(law, shape, delta, drag_x, drag_y, omega, np.broadcast_to(locked_travel, shape), n,
+                                lateral)
     return {name: sums[name] for name in SUMS}
 
 

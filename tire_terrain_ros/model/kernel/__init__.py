@@ -27,7 +27,7 @@ from typing import Mapping
 from ...errors import TireTerrainError
 
 __all__ = ["BACKENDS", "KernelUnavailable", "available", "cache_folder", "compile_kernels", "describe", "kernels",
-           "resolve_backend", "steady_3d"]
+           "locked_steady", "resolve_backend", "steady_3d"]
 
 BACKENDS = ("auto", "numba", "numpy")
 
@@ -89,6 +89,15 @@ def steady_3d() -> ModuleType | None:
     return _state["steady3d"]  # type: ignore[return-value]
 
 
+def locked_steady() -> ModuleType | None:
+    """The compiled locked-wheel steady pass's module (:mod:`.locked`), or None when Numba cannot be imported."""
+    if kernels() is None:
+        return None
+    if "locked" not in _state:
+        _state["locked"] = importlib.import_module(f"{__name__}.locked")
+    return _state["locked"]  # type: ignore[return-value]
+
+
 def describe() -> str:
     """Which implementation steps the wheels here, for logs."""
     if not available():
@@ -127,6 +136,7 @@ def compile_kernels() -> float:
     if available():
         kernels().warm()  # type: ignore[union-attr]
         steady_3d().warm()  # type: ignore[union-attr]
+        locked_steady().warm()  # type: ignore[union-attr]
     elapsed = time.perf_counter() - t0
     _state["compile_s"] = elapsed
     _log.debug("spoke kernels ready in %.3f s", elapsed)
