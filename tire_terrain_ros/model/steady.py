@@ -323,6 +323,13 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             if lateral:
                 anchor_y = np.where(locked, drag_y, anchor_y)
         res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu, anchor_y=anchor_y if lateral else None)
+        stuck = locked & np.isneginf(anchor) if locked.any() else None  # unbounded stick: a straight drag's
+        if lateral and stuck is not None and stuck.any():  # planar limits; the disc's move would be inf - inf
+            held = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
+            res = dataclasses.replace(res, **{name: np.where(stuck, getattr(held, name), getattr(res, name))
+                                              for name in ("anchor", "slip", "fx", "fz")},
+                                      **{name: np.where(stuck, 0.0, getattr(res, name))
+                                         for name in ("anchor_y", "slip_y", "fy")})
         slip_y = res.slip_y if lateral else 0.0
         if j > 0:
             stepping = inside & ~locked
@@ -333,7 +340,8 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             stick += stepping & still
         # friction work along the path, trapezoid in the slip move (2nd order in the grid;
         # the return map's own catch-up loss, e_held - e_new, is only 1st order)
-        work = -0.5 * (fx_prev + res.fx) * res.slip
+        with np.errstate(invalid="ignore"):  # a held spoke of an unbounded stick: inf force x 0 slip (not booked)
+            work = -0.5 * (fx_prev + res.fx) * res.slip
         if lateral:
             work = work - 0.5 * (fy_prev + res.fy) * slip_y
             fy_prev = res.fy.copy()
@@ -352,7 +360,10 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
         tau = law.torque(fx, fz, anchor, anchor_z, res.z)
         if lateral:
             anchor_y = res.anchor_y
-            tx, tz = law.torque_xz(fx, res.fy, fz, anchor, anchor_y, anchor_z, res.z)
+            with np.errstate(invalid="ignore"):
+                tx, tz = law.torque_xz(fx, res.fy, fz, anchor, anchor_y, anchor_z, res.z)
+            if stuck is not None and stuck.any():  # no lateral force nor stretch along an unbounded stick: 0
+                tx, tz = np.where(stuck, 0.0, tx), np.where(stuck, 0.0, tz)
         if law.wedge:
             sinkage = np.maximum(sinkage, np.where(inside, geo - pen + law.compression(res), 0.0))
         if law.damped:
@@ -401,9 +412,11 @@ def _closed(law: SpokeLaw, shape: tuple[int, ...], radius: Array, delta: Array, 
     dissipation = np.where(locked, -(pull * speed + side * speed_y),
                            (loss + terrain) * omega + damping_power + push * speed - wedge * speed_y)
     share = np.where(contact_steps > 0, stick / np.maximum(contact_steps, 1.0), 0.0)
+    with np.errstate(invalid="ignore"):  # a locked axle does no work, also against an unbounded torque (0 x inf)
+        axle = np.where(locked, 0.0, gross * radius * spin)
     return SteadyRolling(deflection_m=np.asarray(delta), slip=np.asarray(slip), load_n=load, net_pull_n=pull,
                          gross_thrust_n=gross, torque_y_nm=torque, stick_share=share,
-                         dissipation_w=dissipation, input_power_w=gross * radius * spin - pull * speed - side * speed_y,
+                         dissipation_w=dissipation, input_power_w=axle - pull * speed - side * speed_y,
                          spin_rate_rad_s=np.asarray(omega), terrain_power_w=np.where(locked, 0.0, terrain_power),
                          slip_angle_rad=np.asarray(alpha), side_force_n=side, aligning_moment_nm=tau_z,
                          overturning_moment_nm=tau_x)
