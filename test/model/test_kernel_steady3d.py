@@ -37,7 +37,7 @@ def assert_steady_agree(ref, fast, radius: float, spin_rate: float, rel: float) 
 
 def test_the_3d_pass_runs_compiled(monkeypatch):
     """With Numba a lateral pass goes through the compiled kernel, one call for all points; NumPy's pass
-    where TIRE_TERRAIN_BACKEND=numpy; a locked row goes through NumPy's pass, the rolling ones beside it compiled."""
+    where TIRE_TERRAIN_BACKEND=numpy; a locked row goes through the locked pass, the rolling ones beside it through this one."""
     module = compiled_passes(lateral=True)
     assert module is not None
     calls = []
@@ -55,7 +55,7 @@ def test_the_3d_pass_runs_compiled(monkeypatch):
     assert np.all(r.side_force_n > 0.0)  # positive slip angle: the side force points left
     steady_rolling(p, 0.03, np.array([-np.inf, 0.1]), slip_angle_rad=0.1, n_points=101)  # a locked row
     assert calls == [4, 1]
-    steady_rolling(p, 0.03, -np.inf, slip_angle_rad=0.1, n_points=101)  # locked alone: NumPy's pass
+    steady_rolling(p, 0.03, -np.inf, slip_angle_rad=0.1, n_points=101)  # locked alone: the locked pass
     monkeypatch.setenv("TIRE_TERRAIN_BACKEND", "numpy")
     steady_rolling(p, 0.03, 0.1, slip_angle_rad=0.1, n_points=101)
     assert calls == [4, 1]

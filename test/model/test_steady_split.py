@@ -1,4 +1,5 @@
-"""A batch with locked rows: the rolling rows through the compiled pass, the locked ones through NumPy's."""
+"""A batch with locked rows: the rolling rows through the compiled rolling pass, the locked ones through the
+compiled locked pass, put back in place."""
 import dataclasses
 import types
 
@@ -56,19 +57,19 @@ def assert_rows(result, expected, rows: np.ndarray, exact: bool, rel: float = 0.
 @pytest.mark.parametrize("effects", [{}, {"plastic_ratio": 0.3, "slip_sinkage": 0.05},
                                      {"sinkage_exponent": 1.4}, {"shear_length_m": 0.02, "rate_friction": 0.1}])
 def test_a_mixed_batch_splits_and_agrees(lateral, effects):
-    """Locked rows bit for bit as NumPy's whole-batch pass gives them; rolling rows bit for bit as the
-    compiled pass gives them alone, and to the kernels' agreement (1e-12, 1e-10 with expm1/log1p effects)
-    with NumPy's."""
+    """Each kind of row bit for bit as its compiled pass gives it alone, and to the kernels' agreement (1e-12,
+    1e-10 with expm1/log1p effects) with NumPy's whole-batch pass."""
     p = params(**effects)
     delta, omega, vx, vy = hub_table(lateral)
     locked = omega == 0.0
     ref, fast = on_both_backends(lambda: steady_state(p, delta, omega, vx, vy, n_points=151,
                                                        locked_travel_m=0.05))  # endless: dug out
-    _, alone = on_both_backends(lambda: steady_state(p, delta[~locked], omega[~locked], vx[~locked], vy[~locked],
-                                                     n_points=151))
+    for rows in (locked, ~locked):
+        _, alone = on_both_backends(lambda: steady_state(p, delta[rows], omega[rows], vx[rows], vy[rows],
+                                                         n_points=151, locked_travel_m=0.05))
+        assert_rows(fast, alone, rows, exact=True)
     assert np.all(np.isfinite(ref.load_n)) and np.all(ref.load_n > 0.0)
-    assert_rows(fast, ref, locked, exact=True)
-    assert_rows(fast, alone, ~locked, exact=True)
+    assert_rows(fast, ref, locked, exact=False, rel=tolerance([p]))
     assert_rows(fast, ref, ~locked, exact=False, rel=tolerance([p]))
 
 
@@ -76,21 +77,17 @@ def test_a_mixed_batch_splits_and_agrees(lateral, effects):
 @settings(deadline=None, max_examples=25, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(data=st.data(), lateral=st.booleans())
 def test_a_mixed_batch_of_random_tyres_splits_and_agrees(data, lateral):
-    """Random parameter sets (variant, damping, effects): the locked rows are NumPy's, bit for bit (with the
-    non-linear terrain spring to 1e-12: its Newton solve stops when the whole batch has converged, so a row's
-    last iterate depends on the rows beside it), the rolling rows agree with NumPy's to the kernels' tolerance."""
+    """Random parameter sets (variant, damping, effects): locked and rolling rows agree with NumPy's whole-batch
+    pass to the kernels' tolerance, the locked ones of the batch's largest load (a locked row may be dug out:
+    no load), times R omega for powers."""
     p = data.draw(tyres(360))
     delta, omega, vx, vy = hub_table(lateral)
     delta = delta / 0.3 * 0.5 * p.radius_m
     locked = omega == 0.0
     ref, fast = on_both_backends(lambda: steady_state(p, delta, omega, vx, vy, n_points=101, locked_travel_m=0.05))
-    newton = SpokeLaw.build([p], 1.0).nonlinear
-    if newton:  # scales: the batch's largest load (a locked row may be dug out: no load), times R omega for powers
-        load = float(np.abs(ref.load_n).max())
-        assert_rows(fast, ref, locked, exact=False, rel=1e-12,
-                    scale=load * max(1.0, p.radius_m * float(np.max(ref.spin_rate_rad_s))))
-    else:
-        assert_rows(fast, ref, locked, exact=True)
+    load = float(np.abs(ref.load_n[np.isfinite(ref.load_n)]).max(initial=0.0)) or 1.0
+    assert_rows(fast, ref, locked, exact=False, rel=tolerance([p]),
+                scale=load * max(1.0, p.radius_m * float(np.max(ref.spin_rate_rad_s))))
     assert_steady_agree(rows_of(ref, ~locked), rows_of(fast, ~locked), p.radius_m, float(omega.max()),
                         tolerance([p]))
 
@@ -111,20 +108,20 @@ def test_parameter_arrays_split_row_by_row(monkeypatch):
                                                       locked_travel_m=0.05))
     assert fast.load_n.shape == (2, 12)
     assert np.all(fast.load_n[1] != fast.load_n[0])  # the perturbed set differs on every row
-    assert_rows(fast, ref, locked, exact=True)
+    assert_rows(fast, ref, locked, exact=False, rel=1e-12)
     assert_rows(fast, ref, ~locked, exact=False, rel=1e-12)
 
 
 @needs_numba
 @pytest.mark.parametrize("which", ["locked", "rolling"])
 def test_an_all_locked_and_an_all_rolling_batch(which):
-    """All locked: NumPy's pass, bit for bit; all rolling: the compiled pass, to the kernels' agreement."""
+    """All locked: the compiled locked pass alone; all rolling: the rolling one; each to the kernels' agreement."""
     p = params(plastic_ratio=0.2)
     delta, omega, vx, vy = hub_table(True)
     omega = np.zeros(12) if which == "locked" else np.where(omega == 0.0, 1.5, omega)
     ref, fast = on_both_backends(lambda: steady_state(p, delta, omega, vx, vy, n_points=101, locked_travel_m=0.05))
     rows = np.ones(12, dtype=bool)
-    assert_rows(fast, ref, rows, exact=which == "locked", rel=1e-12)
+    assert_rows(fast, ref, rows, exact=False, rel=1e-12)
 
 
 def test_without_numba_the_whole_batch_runs_numpy(monkeypatch):
