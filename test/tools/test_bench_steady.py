@@ -13,7 +13,7 @@ def test_figures_per_point_for_both_passes_and_backends():
     p = TireParams(radius_m=0.5, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.7)
     f = steady_figures(p, n_points=41, repeats=1)
     assert f["points"] == len(DEFLECTION_SHARES) * len(SLIPS) * len(SLIP_ANGLES_DEG)
-    for name in ("planar", "3d"):
+    for name in ("planar", "3d", "locked"):
         assert f[f"{name}_numpy_us"] > 0.0 and math.isfinite(f[f"{name}_numpy_us"])
         if available():  # the backends computed the same table: the kernel follows NumPy to rounding
             assert f[f"{name}_kernel_us"] > 0.0
@@ -22,7 +22,7 @@ def test_figures_per_point_for_both_passes_and_backends():
         else:
             assert math.isnan(f[f"{name}_kernel_us"])
     table = format_figures(f).splitlines()
-    assert table[3].split()[0] == "planar" and table[4].split()[0] == "3-D"
+    assert [row.split()[0] for row in table[3:6]] == ["planar", "3-D", "locked"]
     assert "120 points" in table[0] and "41 grid points" in table[0]
 
 
@@ -36,5 +36,5 @@ def test_figures_of_the_cmu_yawed_table_with_its_locked_rows():
         if available():
             assert f[f"{name}_kernel_diff"] <= 1e-12
     table = format_figures(f).splitlines()
-    assert table[5].split()[:2] == ["CMU", "yawed"] and table[6].split()[:2] == ["its", "locked"]
+    assert table[6].split()[:2] == ["CMU", "yawed"] and table[7].split()[:2] == ["its", "locked"]
     assert "18 of them locked" in table[0]

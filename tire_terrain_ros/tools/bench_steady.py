@@ -7,10 +7,12 @@ one call; what it pays is the time per point. Both backends run the same call
 the wall clock and in the process's CPU time, after one untimed call that
 compiles the kernels or loads them from the disk cache. The planar table is
 the 3-D one at zero slip angle (the planar pass); the 3-D table spans slip
-angles 1–12 deg. The CMU yawed table (162 trials at 15-90 deg, 18 of them locked, at
-4 % deflection) mixes locked and rolling rows: its rolling rows run compiled, its locked
-ones through NumPy's locked pass; its "locked" row times those 18 alone. Printed by
-``tire-terrain bench`` and ``bench --lateral``.
+angles 1–12 deg; the locked table is the 3-D one with the wheel locked (omega = 0), dragged at
+the slip angles at the ground speeds of the table's slips. The CMU yawed table (162 trials
+at 15-90 deg, 18 of them locked, at 4 % deflection) mixes locked and rolling rows: its
+rolling rows run through the compiled rolling pass, its locked ones through the compiled
+locked pass; its "locked" row times those 18 alone. Printed by ``tire-terrain bench`` and
+``bench --lateral``.
 """
 from __future__ import annotations
 
@@ -70,9 +72,11 @@ def steady_figures(params: TireParams, n_points: int = 401, repeats: int = 5) ->
     count = delta.size * slip.size * alpha.size
     runs = {"planar": lambda: steady_rolling(params, delta[None], slip, SPIN_RATE_RAD_S, n_points,
                                              slip_angle_rad=np.zeros(alpha.shape)),
-            "3d": lambda: steady_rolling(params, delta, slip, SPIN_RATE_RAD_S, n_points, slip_angle_rad=alpha)}
+            "3d": lambda: steady_rolling(params, delta, slip, SPIN_RATE_RAD_S, n_points, slip_angle_rad=alpha),
+            "locked": lambda: steady_rolling(params, delta, -np.inf, SPIN_RATE_RAD_S * (1.0 - slip), n_points,
+                                             slip_angle_rad=alpha)}
     out: dict[str, float] = {"points": float(count), "n_points": float(n_points)}
-    counts = {"planar": count, "3d": count}
+    counts = {"planar": count, "3d": count, "locked": count}
     try:
         trials = load_yawed_trials()
     except DataError:
@@ -116,11 +120,12 @@ def format_figures(f: dict[str, float]) -> str:
              f"grid points along the arc, omega = {SPIN_RATE_RAD_S} rad/s; best call, wall clock (CPU time); diff: "
              f"largest kernel - NumPy difference of load, pull, side force, aligning moment, of the largest load",
              head, "-" * len(head)]
-    passes = [("planar", "planar"), ("3d", "3-D")]
+    passes = [("planar", "planar"), ("3d", "3-D"), ("locked", "locked")]
+    lines[0] += "; locked: the 3-D table with the wheel locked, dragged at the ground speeds of its slips"
     if "yawed_points" in f:
         passes += [("yawed", "CMU yawed"), ("yawed_locked", "its locked")]
         lines[0] += (f"; CMU yawed: the {int(f['yawed_points'])} trials at {YAWED_DEFLECTION_SHARE:.0%} deflection, "
-                     f"{int(f['yawed_locked_points'])} of them locked (rolling rows compiled, locked rows NumPy), and "
+                     f"{int(f['yawed_locked_points'])} of them locked (each kind through its compiled pass), and "
                      f"those locked rows alone")
     for name, label in passes:
         lines.append(f"{label:>11} {f[f'{name}_kernel_us']:>12.2f} {f[f'{name}_kernel_cpu_us']:>7.2f} "
