@@ -154,10 +154,40 @@ def test_an_unbounded_stick_gives_its_limits_on_both_backends(monkeypatch, backe
             math.inf, -math.inf, math.inf, -math.inf]
         assert row(r.input_power_w) == row(r.dissipation_w) == math.inf
         assert row(r.side_force_n) == row(r.aligning_moment_nm) == row(r.overturning_moment_nm) == 0.0
+    rigid = SELF_LOCKING.replace(k_f_par=math.inf, k_f_perp=math.inf, effects=Effects(soil_wedge_weight_n_m3=4e4))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        on_rock = steady_rolling(rigid, delta, -np.inf, 0.17, n_points=121)
+    # rigid terrain is not compressed under the inf load: no sinkage (0 x inf warned and gave a NaN sinkage)
+    assert [float(on_rock.load_n), float(on_rock.net_pull_n)] == [math.inf, -math.inf]
     oblique = runs[2]
     assert np.all(np.isfinite(oblique.load_n[1:])) and np.all(oblique.load_n[1:] > 0.0)
     assert np.all(np.sign(oblique.side_force_n[1:]) == [1.0, -1.0])  # against the drag's lateral part
     np.testing.assert_allclose(oblique.input_power_w[1:], oblique.dissipation_w[1:], rtol=1e-12)
+
+
+@pytest.mark.parametrize("backend", ["numpy", "numba"])
+def test_a_wheel_dragged_straight_back_is_the_mirror_of_one_dragged_ahead(monkeypatch, backend):
+    """v_x < 0, v_y = 0: every spoke at its backward-slip bound, so the mirror image of the forward drag (same
+    load and dissipation, net pull and torque of opposite sign, to rounding), as a drag a hair off straight
+    gives; a spoke without a backward-slip bound (b <= 0, the self-locking tyre's mirror) sticks without
+    bound: load +inf, net pull +inf, torque -inf."""
+    monkeypatch.setenv("TIRE_TERRAIN_BACKEND", backend)
+    p = TireParams(radius_m=0.3, spokes=360, k_w_par=3e5, k_w_perp=2e5, k_f_par=1.5e5, k_f_perp=1e5, mu=0.6,
+                   c1=50.0, effects=Effects(soil_wedge_weight_n_m3=4e4))
+    ahead, back, skew = (steady_state(p, np.array([0.005, 0.01, 0.02]), 0.0, vx, vy, n_points=101)
+                         for vx, vy in ((0.2, 0.0), (-0.2, 0.0), (-0.2, -1e-12)))
+    assert np.all(ahead.net_pull_n < 0.0) and np.all(back.net_pull_n > 0.0)
+    np.testing.assert_allclose(back.load_n, ahead.load_n, rtol=1e-12)
+    np.testing.assert_allclose(back.net_pull_n, -ahead.net_pull_n, rtol=1e-12)
+    np.testing.assert_allclose(back.torque_y_nm, -ahead.torque_y_nm, rtol=1e-12)
+    np.testing.assert_allclose(back.dissipation_w, ahead.dissipation_w, rtol=1e-12)
+    np.testing.assert_allclose(back.net_pull_n, skew.net_pull_n, rtol=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        locked = steady_state(SELF_LOCKING, 0.1 * SMALL_R, 0.0, -0.01, 0.0, n_points=121)
+    assert [float(locked.load_n), float(locked.net_pull_n), float(locked.torque_y_nm)] == [
+        math.inf, math.inf, -math.inf]
 
 
 def test_without_numba_the_locked_pass_runs_on_numpy():

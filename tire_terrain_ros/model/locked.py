@@ -41,29 +41,31 @@ def locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu:
     """Anchor (x, y) of a spoke in full slide against the unit drag direction: F_t = -mu F_z (drag_x, drag_y).
 
     From F_x = K12 pi - K11 dx = -mu d_x (K22 pi - K12 dx): dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12),
-    the planar forward-slip bound for d = (1, 0) (-inf where that bound does not exist and the spoke is in
-    contact: its stick stretch is unbounded); then F_y = -mu F_z d_y = c_y / s_lat. With the
+    the planar forward-slip bound for d = (1, 0) and the backward one for d = (-1, 0) (-inf, +inf where that
+    bound does not exist and the spoke is in contact: its stick stretch is unbounded); then
+    F_y = -mu F_z d_y = c_y / s_lat. With the
     non-linear terrain spring (resolved in the plane first, :mod:`.law`), the planar bound at the
     friction mu |d_x| and the lateral force the disc leaves.
     """
     straight = np.broadcast_to(np.asarray(drag_y) == 0.0, np.broadcast_shapes(np.shape(pen), np.shape(drag_y)))
     if straight.all():
-        return _straight_anchor(law, cos_phi, sin_phi, pen, mu)
+        return _straight_anchor(law, cos_phi, sin_phi, pen, mu, drag_x)
     anchor, lateral = _oblique_anchor(law, cos_phi, sin_phi, pen, mu, drag_x, drag_y)
     if not straight.any():
         return anchor, lateral
     # row by row: a straight row's value is the one it has in a batch of straight rows
-    lo, _ = _straight_anchor(law, cos_phi, sin_phi, pen, mu)
-    return np.where(straight, lo, anchor), np.where(straight, 0.0, lateral)
+    bound, _ = _straight_anchor(law, cos_phi, sin_phi, pen, mu, drag_x)
+    return np.where(straight, bound, anchor), np.where(straight, 0.0, lateral)
 
 
-def _straight_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float
-                     ) -> tuple[Array, Array]:
-    """The planar forward-slip bound, for a drag straight ahead (d = (1, 0))."""
-    lo, _ = law.bounds(cos_phi, sin_phi, pen, mu)
-    if not law.nonlinear:  # a spoke without a forward-slip bound: unbounded stick in contact, none outside
-        lo = np.where(np.isneginf(lo) & ~(pen > 0.0), law.radius * sin_phi, lo)
-    return lo, np.zeros(np.shape(lo))
+def _straight_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float,
+                     drag_x: Array | float) -> tuple[Array, Array]:
+    """The planar slip bound against a straight drag: forward for d = (1, 0), backward for d = (-1, 0)."""
+    lo, hi = law.bounds(cos_phi, sin_phi, pen, mu)
+    bound = np.where(np.asarray(drag_x) >= 0.0, lo, hi)
+    if not law.nonlinear:  # a spoke without that slip bound: unbounded stick in contact, none outside
+        bound = np.where(np.isinf(bound) & ~(pen > 0.0), law.radius * sin_phi, bound)
+    return bound, np.zeros(np.shape(bound))
 
 
 def _oblique_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float, drag_x: Array,

@@ -309,9 +309,9 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             along = radius * travel * dphi + radius * (sin_phi - prev_sin)
             tip_path = (np.hypot(along, radius * travel_y * dphi) if lateral else np.abs(along)) * inside
             shear_travel = shear_travel + tip_path
-        tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
-        sliding_speed = np.where(locked, tip_speed, np.hypot(tip_speed, radius * omega * travel_y)) if lateral \
-            else tip_speed
+        # the tip's speed over the ground along x (a locked wheel's: the hub's, R omega d_x) and in the plane
+        tip_speed = radius * omega * np.where(locked, travel, travel - cos_phi)
+        sliding_speed = np.hypot(tip_speed, radius * omega * travel_y) if lateral else tip_speed
         shear_j = None
         if law.shear:  # a locked spoke's tip path is endless; the soil under it has seen the patch's front
             shear_j = law.soil_shear(np.where(locked, np.inf, shear_travel), phi, eta, travel,
@@ -323,7 +323,7 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             if lateral:
                 anchor_y = np.where(locked, drag_y, anchor_y)
         res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu, anchor_y=anchor_y if lateral else None)
-        stuck = locked & np.isneginf(anchor) if locked.any() else None  # unbounded stick: a straight drag's
+        stuck = locked & np.isinf(anchor) if locked.any() else None  # unbounded stick: a straight drag's
         if lateral and stuck is not None and stuck.any():  # planar limits; the disc's move would be inf - inf
             held = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
             res = dataclasses.replace(res, **{name: np.where(stuck, getattr(held, name), getattr(res, name))
@@ -354,7 +354,8 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
         anchor_z = -eta
         if law.history:  # the anchor lies `depth` below the surface; the terrain takes F_z d(depth)
             depth = geo - pen
-            terrain += np.where(locked, 0.0, 0.5 * (fz_prev + fz) * (depth - depth_prev))
+            with np.errstate(invalid="ignore"):  # an unbounded stick's inf force x 0 (not booked: locked)
+                terrain += np.where(locked, 0.0, 0.5 * (fz_prev + fz) * (depth - depth_prev))
             fz_prev, depth_prev = fz.copy(), depth
             anchor_z = pen - radius * cos_phi
         tau = law.torque(fx, fz, anchor, anchor_z, res.z)
@@ -365,7 +366,12 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             if stuck is not None and stuck.any():  # no lateral force nor stretch along an unbounded stick: 0
                 tx, tz = np.where(stuck, 0.0, tx), np.where(stuck, 0.0, tz)
         if law.wedge:
-            sinkage = np.maximum(sinkage, np.where(inside, geo - pen + law.compression(res), 0.0))
+            if res.z is None:  # rigid terrain is not compressed, also under an unbounded stick's inf load
+                with np.errstate(invalid="ignore"):
+                    compression = np.where(np.asarray(law.sf_perp) > 0.0, law.sf_perp * res.fz, 0.0)
+            else:
+                compression = res.z
+            sinkage = np.maximum(sinkage, np.where(inside, geo - pen + compression, 0.0))
         if law.damped:
             vpx = tip_speed  # damping acts in the wheel plane
             vpz = -radius * omega * np.where(locked, 0.0, sin_phi)

@@ -14,10 +14,10 @@ forces and the three torques. A locked spoke holds no friction work, exit loss
 or terrain work in the pass (they are not the locked wheel's dissipation, which
 the caller closes from the drag), so those sums are zero.
 
-A straight drag whose spoke has no forward-slip bound (MODEL.md's a <= 0) sticks
-without bound: its anchor is at -inf, so its own scalar return map keeps the
-anchor there (the shared ``resolve_linear`` would give a NaN slip, -inf - -inf,
-where the NumPy law gives 0), its torque is the limit -sign(F_x) inf of
+A straight drag whose spoke has no slip bound against it (MODEL.md's a <= 0 forward,
+b <= 0 backward) sticks without bound: its anchor is at -inf (+inf), so its own
+scalar return map keeps the anchor there (the shared ``resolve_linear`` would give
+a NaN slip, -inf - -inf, where the NumPy law gives 0), its torque is the limit -sign(F_x) inf of
 ``SpokeLaw.torque``, and its overturning and aligning moments are 0 (it has no
 lateral force nor lateral stretch along that limit). The operating points (and
 parameter sets, one row of ``coef`` each) are independent; the outer loop runs
@@ -71,14 +71,21 @@ def nonlinear_bounds(cf, cos_phi, sin_phi, pen, mu):
 def locked_anchor(cf, sw_perp, nonlinear, cos_phi, sin_phi, pen, mu, drag_x, drag_y):
     """Scalar ``locked.locked_anchor``: the anchor (x, y) of a spoke in full slide against the drag."""
     tip_x = cf[R] * sin_phi
-    if drag_y == 0.0:  # straight: the planar forward-slip bound
+    if drag_y == 0.0:  # straight: the planar slip bound against the drag, forward or backward
+        forward = drag_x >= 0.0
         if nonlinear:
-            return nonlinear_bounds(cf, cos_phi, sin_phi, pen, mu)[0], 0.0
+            lo, hi = nonlinear_bounds(cf, cos_phi, sin_phi, pen, mu)
+            return (lo if forward else hi), 0.0
         k11, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
-        slope_f = k11 + mu * k12
-        if slope_f > 0.0:
-            return tip_x - (mu * k22 + k12) * pen / slope_f, 0.0
-        return (-math.inf if pen > 0.0 else tip_x), 0.0  # no bound: unbounded stick in contact, none outside
+        if forward:
+            slope_f = k11 + mu * k12
+            if slope_f > 0.0:
+                return tip_x - (mu * k22 + k12) * pen / slope_f, 0.0
+            return (-math.inf if pen > 0.0 else tip_x), 0.0  # no bound: unbounded stick in contact, none outside
+        slope_b = k11 - mu * k12
+        if slope_b > 0.0:
+            return tip_x + (mu * k22 - k12) * pen / slope_b, 0.0
+        return (math.inf if pen > 0.0 else tip_x), 0.0
     if nonlinear:  # the planar bound at the friction mu |d_x|, the lateral force the disc leaves
         share = mu * abs(drag_x)
         lo, hi = nonlinear_bounds(cf, cos_phi, sin_phi, pen, share)
@@ -138,7 +145,9 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
         dphi = 2.0 * phi0 / (n - 1)
         dx_p, dy_p = drag_x[p], drag_y[p]
         dug = locked_dug(cf, locked_travel[p]) if law_history else 0.0
-        speed = radius * omega[p]  # every spoke slides at the ground speed
+        rim = radius * omega[p]  # the ground speed
+        speed = rim * dx_p  # every spoke's tip slides with the hub: along x, and in the plane
+        sliding = math.hypot(speed, rim * dy_p) if lateral else speed
         inside = True
         load = pull = torque = damping_power = sinkage = side = tau_x = tau_z = 0.0
         for j in range(n):
@@ -153,7 +162,7 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
             shear_j = math.inf  # the soil under a locked spoke: slid over since the patch's front passed it
             if shear:
                 shear_j = soil_shear(radius, math.inf, phi, eta, dx_p, 0.0, dy_p if lateral else 0.0)
-            mu = friction(cf, shear, rate, shear_j, speed)
+            mu = friction(cf, shear, rate, shear_j, sliding)
             anchor, anchor_y = locked_anchor(cf, sw_perp[p], nonlinear, cos_phi, sin_phi, pen, mu, dx_p, dy_p)
             if lateral:
                 if nonlinear:
@@ -161,7 +170,7 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
                     z = rl[8]
                 else:
                     rl = resolve_disc(cf, s_lat, isotropic, cos_phi, sin_phi, pen, anchor, anchor_y, inside, mu)
-                    z = cf[SF_PERP] * rl[6]
+                    z = cf[SF_PERP] * rl[6] if cf[SF_PERP] > 0.0 else 0.0  # rigid terrain: none, also at inf
                 anchor, anchor_y, fx, fy, fz = rl[0], rl[1], rl[4], rl[5], rl[6]
             else:
                 fy = 0.0
@@ -170,7 +179,7 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
                     anchor, fx, fz, z = res[0], res[2], res[3], res[6]
                 else:
                     anchor, fx, fz = resolve_held(cf, cos_phi, sin_phi, pen, anchor, inside, mu)
-                    z = cf[SF_PERP] * fz
+                    z = cf[SF_PERP] * fz if cf[SF_PERP] > 0.0 else 0.0
             leaving = inside and pen <= 0.0 and j > 0
             anchor_z = pen - radius * cos_phi if law_history else -eta
             stuck = math.isinf(anchor)  # unbounded stick (straight drag, no lateral force): the limits
@@ -189,7 +198,7 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
                 if not sink <= sinkage:
                     sinkage = sink
             w_j = (0.5 if j == 0 or j == n - 1 else 1.0) * dphi
-            if damped:  # in the wheel plane: the tip slides at the ground speed, no normal speed
+            if damped:  # in the wheel plane: the tip slides with the hub along x, no normal speed
                 on = 1.0 if inside else 0.0
                 vpx = speed
                 vpz = -radius * omega[p] * 0.0
