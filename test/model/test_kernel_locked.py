@@ -15,9 +15,10 @@ from tire_terrain_ros.model.effects import Effects
 from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.loading import compiled_locked_pass
 from tire_terrain_ros.model.steady import SteadyRolling
+from tire_terrain_ros.tools.ident.locked import locked_forces
 
 from ..conftest import REPO_ROOT
-from .test_kernel import EFFECT_VALUES, EFFECTS, on_both_backends, tolerance, tyres
+from .test_kernel import EFFECT_VALUES, EFFECTS, ULP_EFFECTS, on_both_backends, tolerance, tyres
 from .test_locked import R as SMALL_R
 from .test_locked import SELF_LOCKING
 
@@ -210,3 +211,21 @@ def test_without_numba_the_locked_pass_runs_on_numpy():
     lateral, _ = on_both_backends(lambda: steady_rolling(p, 0.03, -np.inf, slip_angle_rad=0.3, n_points=101))
     assert module == "None"
     assert (float(pull), float(side)) == (float(planar.net_pull_n), float(lateral.side_force_n))
+
+
+@pytest.mark.parametrize("name", sorted(EFFECTS))
+def test_the_identifications_locked_forces_are_the_compiled_passes(name):
+    """``locked_forces`` (the fits' locked rows): the compiled locked pass where it runs, the vectorised arrays
+    where NumPy runs, the same forces to 1e-12 of the load (1e-10 with expm1/log1p effects) for every effect,
+    at a finite and an endless travel, with parameter arrays as a Jacobian passes them."""
+    model = {"radius_m": 0.058, "k_w_par": np.array([[4e4], [5e4]]), "k_w_perp": 8e4, "k_f_par": 3e4,
+             "k_f_perp": 6e4, "mu": 0.6, "c1": 20.0, **{f"effects.{k}": v for k, v in EFFECT_VALUES[name].items()}}
+    delta, spin = np.array([0.004, 0.008, 0.012]), np.array([0.5, 1.0, 2.0])
+    rel = 1e-10 if any(k in ULP_EFFECTS for k in EFFECT_VALUES[name]) else 1e-12
+    for travel in (0.01, math.inf):
+        ref, fast = on_both_backends(lambda: locked_forces(model, delta, spin, 121, locked_travel_m=travel))
+        load = float(np.abs(ref["load"]).max()) or 1.0
+        assert fast["load"].shape == (2, 3)
+        for key in ("load", "fx", "ty", "gross_thrust"):
+            scale = load * (0.058 if key == "ty" else 1.0)
+            np.testing.assert_allclose(fast[key], ref[key], rtol=0.0, atol=rel * scale, err_msg=key)

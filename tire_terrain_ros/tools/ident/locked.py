@@ -8,7 +8,10 @@ calls whose cost does not depend on how many rows it holds), is one set of array
 operations over (rows, arc points). The operations and their order are those of
 the point-by-point pass, so the forces are the same to rounding; a test holds
 the two together for every effect. Only the planar drag (slip angle 0) is here:
-with a slip angle the wheel goes through ``steady_rolling``.
+with a slip angle the wheel goes through ``steady_rolling``. Where the compiled
+locked pass runs (Numba, :func:`~...model.loading.compiled_locked_pass`), the
+steady pass's own locked rows are faster still, and :func:`locked_forces` returns
+theirs.
 """
 from __future__ import annotations
 
@@ -18,8 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ...model.law import SpokeLaw
+from ...model.loading import compiled_locked_pass
 from ...model.locked import locked_anchor, locked_penetration
 from ...model.soil import wedge_direction, wedge_resistance
+from ...model.steady import steady_rolling
 
 Array = NDArray[np.float64]
 
@@ -30,8 +35,13 @@ def locked_forces(model: Mapping[str, ArrayLike], deflection_m: ArrayLike, spin_
 
     ``spin_rate_rad_s`` is read as ground speed / R (the locked wheel's convention of the steady pass);
     ``locked_travel_m`` is its travel since it locked (inf: dragged for good). Arrays broadcast as the
-    model arrays and the deflection (rows on the last axis).
+    model arrays and the deflection (rows on the last axis). With the compiled locked pass, its forces
+    (the same to 1e-12 of the load); else these arrays.
     """
+    if compiled_locked_pass() is not None:
+        r = steady_rolling(model, deflection_m, -np.inf, spin_rate_rad_s, n_points=n_points,
+                           locked_travel_m=locked_travel_m)
+        return {"load": r.load_n, "fx": r.net_pull_n, "ty": r.torque_y_nm, "gross_thrust": r.gross_thrust_n}
     delta = np.asarray(deflection_m, dtype=float)
     omega = np.asarray(spin_rate_rad_s, dtype=float)
     travel_m = np.asarray(locked_travel_m, dtype=float)
