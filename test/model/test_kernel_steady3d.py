@@ -37,7 +37,8 @@ def assert_steady_agree(ref, fast, radius: float, spin_rate: float, rel: float) 
 
 def test_the_3d_pass_runs_compiled(monkeypatch):
     """With Numba a lateral pass goes through the compiled kernel, one call for all points; NumPy's pass
-    where TIRE_TERRAIN_BACKEND=numpy; a locked row goes through the locked pass, the rolling ones beside it through this one."""
+    where TIRE_TERRAIN_BACKEND=numpy; a locked row goes through the locked pass, the rolling ones beside it
+    through this one."""
     module = compiled_passes(lateral=True)
     assert module is not None
     calls = []
