@@ -19,8 +19,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from .effects import side_wedge_force
 from .law import SpokeLaw
-from .loading import (LoadDeflection, compiled_passes, critical_mu_of_angle, law_shapes, load_deflection,
-                      load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
+from .loading import (LoadDeflection, compiled_locked_pass, compiled_passes, critical_mu_of_angle, law_shapes,
+                      load_deflection, load_deflection_all_stick, load_deflection_rigid_tyre, slip_band)
 from .locked import locked_anchor, locked_penetration
 from .params import TireParams
 from .soil import wedge_direction, wedge_resistance
@@ -213,17 +213,21 @@ def _steady_pass(params: TireParams | Mapping[str, ArrayLike], deflection_m: Arr
     if n < 2:  # both ends of the arc are grid points (NumPy's pass and the kernels alike)
         raise ValueError(f"n_points must be an integer >= 2: got {n_points!r}")
     compiled = compiled_passes(lateral)
+    dragging = compiled_locked_pass() if compiled is not None else None
     rolling = ~locked
-    if compiled is None or not rolling.any():
+    if compiled is None or dragging is None:
         sums = _numpy_sums(law, shape, delta, travel, travel_y, omega, locked, locked_travel, n, lateral)
     elif not locked.any():
         sums = _compiled_sums(compiled, law, shape, delta, travel, travel_y, omega, n, lateral)
-    else:  # a mixed batch: the rolling rows compiled, the locked ones (the dig loop) through NumPy, put back
+    elif not rolling.any():
+        sums = _locked_sums(dragging, law, shape, delta, travel, travel_y, omega, locked_travel, n, lateral)
+    else:  # a mixed batch: the rolling rows through the rolling pass, the locked ones through the locked pass
         rows = (int(rolling.sum()),), (int(locked.sum()),)
         rolled = _compiled_sums(compiled, law.take(rolling, shape), rows[0], delta[rolling], travel[rolling],
                                 travel_y[rolling], omega[rolling], n, lateral)
-        dragged = _numpy_sums(law.take(locked, shape), rows[1], delta[locked], travel[locked], travel_y[locked],
-                              omega[locked], locked[locked], np.broadcast_to(locked_travel, shape)[locked], n, lateral)
+        dragged = _locked_sums(dragging, law.take(locked, shape), rows[1], delta[locked], travel[locked],
+                               travel_y[locked], omega[locked], np.broadcast_to(locked_travel, shape)[locked], n,
+                               lateral)
         sums = {}
         for name in SUMS:
             sums[name] = np.empty(shape)
@@ -244,6 +248,14 @@ def _compiled_sums(compiled: ModuleType, law: SpokeLaw, shape: tuple[int, ...], 
     else:
         sums = compiled.steady_sums(law, shape, delta, travel, omega, n)
         sums = {**sums, "side": np.zeros(shape), "tau_x": np.zeros(shape), "tau_z": np.zeros(shape)}
+    return {name: sums[name] for name in SUMS}
+
+
+def _locked_sums(compiled: ModuleType, law: SpokeLaw, shape: tuple[int, ...], delta: Array, drag_x: Array,
+                 drag_y: Array, omega: Array, locked_travel: Array, n: int, lateral: bool) -> dict[str, Array]:
+    """The locked pass's integrals, compiled (the locked rows of :func:`_numpy_sums`, point by point)."""
+    sums = compiled.locked_sums(law, shape, delta, drag_x, drag_y, omega, np.broadcast_to(locked_travel, shape), n,
+                                lateral)
     return {name: sums[name] for name in SUMS}
 
 
@@ -297,9 +309,9 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             along = radius * travel * dphi + radius * (sin_phi - prev_sin)
             tip_path = (np.hypot(along, radius * travel_y * dphi) if lateral else np.abs(along)) * inside
             shear_travel = shear_travel + tip_path
-        tip_speed = radius * omega * np.where(locked, 1.0, travel - cos_phi)
-        sliding_speed = np.where(locked, tip_speed, np.hypot(tip_speed, radius * omega * travel_y)) if lateral \
-            else tip_speed
+        # the tip's speed over the ground along x (a locked wheel's: the hub's, R omega d_x) and in the plane
+        tip_speed = radius * omega * np.where(locked, travel, travel - cos_phi)
+        sliding_speed = np.hypot(tip_speed, radius * omega * travel_y) if lateral else tip_speed
         shear_j = None
         if law.shear:  # a locked spoke's tip path is endless; the soil under it has seen the patch's front
             shear_j = law.soil_shear(np.where(locked, np.inf, shear_travel), phi, eta, travel,
@@ -311,6 +323,13 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             if lateral:
                 anchor_y = np.where(locked, drag_y, anchor_y)
         res = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu, anchor_y=anchor_y if lateral else None)
+        stuck = locked & np.isinf(anchor) if locked.any() else None  # unbounded stick: a straight drag's
+        if lateral and stuck is not None and stuck.any():  # planar limits; the disc's move would be inf - inf
+            held = law.resolve(cos_phi, sin_phi, pen, anchor, inside, mu)
+            res = dataclasses.replace(res, **{name: np.where(stuck, getattr(held, name), getattr(res, name))
+                                              for name in ("anchor", "slip", "fx", "fz")},
+                                      **{name: np.where(stuck, 0.0, getattr(res, name))
+                                         for name in ("anchor_y", "slip_y", "fy")})
         slip_y = res.slip_y if lateral else 0.0
         if j > 0:
             stepping = inside & ~locked
@@ -321,7 +340,8 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
             stick += stepping & still
         # friction work along the path, trapezoid in the slip move (2nd order in the grid;
         # the return map's own catch-up loss, e_held - e_new, is only 1st order)
-        work = -0.5 * (fx_prev + res.fx) * res.slip
+        with np.errstate(invalid="ignore"):  # a held spoke of an unbounded stick: inf force x 0 slip (not booked)
+            work = -0.5 * (fx_prev + res.fx) * res.slip
         if lateral:
             work = work - 0.5 * (fy_prev + res.fy) * slip_y
             fy_prev = res.fy.copy()
@@ -334,15 +354,24 @@ def _numpy_sums(law: SpokeLaw, shape: tuple[int, ...], delta: Array, travel: Arr
         anchor_z = -eta
         if law.history:  # the anchor lies `depth` below the surface; the terrain takes F_z d(depth)
             depth = geo - pen
-            terrain += np.where(locked, 0.0, 0.5 * (fz_prev + fz) * (depth - depth_prev))
+            with np.errstate(invalid="ignore"):  # an unbounded stick's inf force x 0 (not booked: locked)
+                terrain += np.where(locked, 0.0, 0.5 * (fz_prev + fz) * (depth - depth_prev))
             fz_prev, depth_prev = fz.copy(), depth
             anchor_z = pen - radius * cos_phi
         tau = law.torque(fx, fz, anchor, anchor_z, res.z)
         if lateral:
             anchor_y = res.anchor_y
-            tx, tz = law.torque_xz(fx, res.fy, fz, anchor, anchor_y, anchor_z, res.z)
+            with np.errstate(invalid="ignore"):
+                tx, tz = law.torque_xz(fx, res.fy, fz, anchor, anchor_y, anchor_z, res.z)
+            if stuck is not None and stuck.any():  # no lateral force nor stretch along an unbounded stick: 0
+                tx, tz = np.where(stuck, 0.0, tx), np.where(stuck, 0.0, tz)
         if law.wedge:
-            sinkage = np.maximum(sinkage, np.where(inside, geo - pen + law.compression(res), 0.0))
+            if res.z is None:  # rigid terrain is not compressed, also under an unbounded stick's inf load
+                with np.errstate(invalid="ignore"):
+                    compression = np.where(np.asarray(law.sf_perp) > 0.0, law.sf_perp * res.fz, 0.0)
+            else:
+                compression = res.z
+            sinkage = np.maximum(sinkage, np.where(inside, geo - pen + compression, 0.0))
         if law.damped:
             vpx = tip_speed  # damping acts in the wheel plane
             vpz = -radius * omega * np.where(locked, 0.0, sin_phi)
@@ -389,9 +418,11 @@ def _closed(law: SpokeLaw, shape: tuple[int, ...], radius: Array, delta: Array, 
     dissipation = np.where(locked, -(pull * speed + side * speed_y),
                            (loss + terrain) * omega + damping_power + push * speed - wedge * speed_y)
     share = np.where(contact_steps > 0, stick / np.maximum(contact_steps, 1.0), 0.0)
+    with np.errstate(invalid="ignore"):  # a locked axle does no work, also against an unbounded torque (0 x inf)
+        axle = np.where(locked, 0.0, gross * radius * spin)
     return SteadyRolling(deflection_m=np.asarray(delta), slip=np.asarray(slip), load_n=load, net_pull_n=pull,
                          gross_thrust_n=gross, torque_y_nm=torque, stick_share=share,
-                         dissipation_w=dissipation, input_power_w=gross * radius * spin - pull * speed - side * speed_y,
+                         dissipation_w=dissipation, input_power_w=axle - pull * speed - side * speed_y,
                          spin_rate_rad_s=np.asarray(omega), terrain_power_w=np.where(locked, 0.0, terrain_power),
                          slip_angle_rad=np.asarray(alpha), side_force_n=side, aligning_moment_nm=tau_z,
                          overturning_moment_nm=tau_x)
