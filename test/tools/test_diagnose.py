@@ -64,8 +64,6 @@ def _factors(findings):
 def test_clean_data_are_explained_by_the_base_model(folder, base):
     d = _diagnose(folder, base, "clean")
     assert d.verdict == "explained" and d.named == ()
-    # noise only: the nested selection's choice removes no held-out error beyond noise, so nothing is named
-    assert d.selection is not None and d.selection.folds == len(d.folds) and not d.selection.passed
     assert not d.after.significant
     assert d.frame == "load" and d.units.name == "test_date"
     # at the noise level: 0.3 N of tractive force, 0.5 mm of sinkage
@@ -86,11 +84,6 @@ def _bulldozing_or_not_separated(named, ambiguous, summary):
 def test_an_in_library_cause_is_named_and_leaves_nothing(folder, base):
     d = _diagnose(folder, base, "bulldozing", effects=BULLDOZING)
     assert d.verdict == "explained" and d.explanation.candidates == ("bulldozing",)
-    # chosen inside the training units of most folds (bulldozing or the soil wedge, one cause), and that
-    # procedure's held-out gain is beyond noise in one test
-    sel = d.selection
-    assert sel.passed and sel.majority and sel.selected == "bulldozing"
-    assert all(c in ("bulldozing", "soil_wedge") for c in sel.chosen if c)
     _bulldozing_or_not_separated(d.named, d.ambiguous, d.summary)
     trac = d.explanation.changes["tractive_force"]
     assert trac.rms_after < 0.5 * trac.rms_before and trac.better
@@ -147,7 +140,7 @@ def test_a_candidate_that_worsens_a_component_is_not_named(folder, base):
     # traction error removed, sinkage error tripled: a large weighted gain, but a trade
     r_new = np.where(trac, rng.normal(0.0, 1.0, model.n_res), 3.0 * r_base)
     s = score(Score("trader", "test", ("trader",), heldout=r_new), model, r_base, seed=0)
-    s.p_rule = s.p_value
+    s.p_holm = s.p_value
     assert s.improvement > 0.5 and s.significant
     assert s.changes["sinkage"].worse and s.changes["tractive_force"].better
     assert not decide(s)
@@ -155,7 +148,7 @@ def test_a_candidate_that_worsens_a_component_is_not_named(folder, base):
     assert s.trade().startswith("tractive force -") and "sinkage +" in s.trade()
     # the same traction gain with sinkage untouched is named
     fair = score(Score("fair", "test", ("fair",), heldout=np.where(trac, r_new, r_base)), model, r_base, seed=0)
-    fair.p_rule = fair.p_value
+    fair.p_holm = fair.p_value
     assert decide(fair) and not fair.worsened
 
 
@@ -173,9 +166,9 @@ def test_a_gain_most_of_four_test_days_share_is_named_and_one_days_gain_is_not(f
     r_base = level + misfit + rng.normal(0.0, 1.0, model.n_res)
     r_new = level + rng.normal(0.0, 1.0, model.n_res)
     s = score(Score("fix", "test", ("fix",), heldout=r_new), model, r_base, seed=0)
-    s.p_rule = s.p_value
+    s.p_holm = s.p_value
     assert s.test == "days" and s.units_better == 4 and s.p_sign == 1 / 16
-    assert s.p_rule <= 0.05 and s.significant and decide(s)
+    assert s.p_holm <= 0.05 and s.significant and decide(s)
     # 3 of 4 days better is most of them; 2 of 4 is not
     s.units_better = 3
     assert s.agreeing and decide(s)
@@ -184,12 +177,12 @@ def test_a_gain_most_of_four_test_days_share_is_named_and_one_days_gain_is_not(f
     # the same gain on one day only: 1 of 4 better, not named whatever its size
     one = score(Score("one", "test", ("one",), heldout=np.where(model.res_unit == 0, r_new, r_base)), model,
                 r_base, seed=0)
-    one.p_rule = one.p_value
+    one.p_holm = one.p_value
     assert one.material and one.units_better == 1 and not one.significant and not decide(one)
     # a model no better than the baseline (independent noise of the same size) is not named
     same = score(Score("same", "test", ("same",), heldout=level + misfit + rng.normal(0.0, 1.0, model.n_res)),
                  model, r_base, seed=0)
-    same.p_rule = same.p_value
+    same.p_holm = same.p_value
     assert not decide(same)
     # a pair or a rival beyond another explanation: the same clause (4 days, the sign-flip alone cannot pass)
     gain, p = beyond(model, r_base, r_base, r_new, seed=0)
@@ -279,9 +272,6 @@ def test_summary_json_keeps_the_contract(folder, base):
     assert summary["verdict"] in VERDICTS and summary["verdict"] == result.verdict
     assert summary["named"] == list(result.named)
     assert summary["frame"] == "load" and summary["heldout_unit"] == "test_date"
-    sel = summary["selection"]
-    assert len(sel["chosen"]) == sel["folds"] == len(summary["folds"]) and sel["selected"] in ("", *[
-        s["name"] for s in summary["ranking"]])
     assert set(summary["components"]) == {"tractive_force", "sinkage"}
     for q, c in summary["components"].items():
         assert {"unit", "heldout_rms_before", "heldout_rms_after", "mean_load_n", "interval"} <= set(c)
@@ -512,7 +502,7 @@ def test_a_strength_on_its_far_bound_is_a_stand_in_and_a_shape_or_off_value_is_n
     rng = np.random.default_rng(5)
     r_base = rng.normal(0.0, 1.0, model.n_res) + 4.0
     s = score(Score("offset", "test", ("offset",), heldout=rng.normal(0.0, 1.0, model.n_res)), model, r_base, 0)
-    s.p_rule = s.p_value
+    s.p_holm = s.p_value
     assert decide(s)
     s.stand_in = ["obs.offset_load"]
     assert not decide(s) and "a stand-in: obs.offset_load on its bound" in s.why_not()
@@ -538,7 +528,7 @@ def _rival_scores(model, r_base, residuals):
     out = []
     for names, r in residuals:
         s = score(Score("+".join(names), "test", names, heldout=r), model, r_base, seed=0)
-        s.p_rule = s.p_value
+        s.p_holm = s.p_value
         decide(s)
         out.append(s)
     return out
@@ -580,7 +570,7 @@ def test_pairs_combine_causes_not_two_forms_of_one():
 def _passing(name, improvement, stand_in=(), **kw):
     candidates = tuple(name.split("+"))
     return Score(name, "test", candidates, improvement=improvement, stand_in=list(stand_in),
-                 qualified=not stand_in, nameable=not stand_in, **kw)
+                 nameable=not stand_in, **kw)
 
 
 def test_a_candidate_that_takes_the_gap_of_a_better_stand_in_is_not_named():

@@ -21,9 +21,8 @@ DESCRIPTION = """\
 Diagnose the gap between the spoke model and measurements. The base model (the config's
 variant: its finite stiffnesses and mu) and every candidate effect are fitted on training
 units (test days, repeats, trials or rows) and scored on held-out ones, per component
-(tractive force, sinkage or load, torque). A candidate is named only if a selection made
-inside each fold's training units chooses it in most folds, that selection improves the
-held-out error beyond noise (one test), and it worsens no component beyond its interval;
+(tractive force, sinkage or load, torque). A candidate is named only if it improves the
+held-out error beyond noise (Holm-corrected) and worsens no component beyond its interval;
 what is left is tested for structure against slip, load, sinkage, speed, test day and run
 order. Verdict: explained, partly explained or not explained. DATA: a steady CSV in the CMU
 column names, 'cmu' (CMU smooth wheel, slip angle 0, shipped with the package), 'cmu-yawed'

@@ -14,9 +14,7 @@ Pipeline:
    baseline's held-out residual differs between them beyond what the commanded
    conditions explain (permutation within conditions, p <= :data:`UNIT_EFFECT_P`),
    else single rows (more power, rows then being exchangeable). A candidate or pair is named only by the
-   naming rule of :mod:`.scoring`: the candidate is chosen by a nested selection (:mod:`.selection`: an
-   inner cross-validation inside each fold's training units, the choice tested once on the held-out units);
-   pairs are tested once that test has passed. With fewer than 3 folds, Holm's correction over all of them.
+   naming rule of :mod:`.scoring`; Holm's correction runs over all of them.
 4. The held-out residual of the named explanation (or of the baseline) is tested
    for structure against every factor (:mod:`.structure`).
 5. Verdict: *explained* (nothing significant is left; with nothing named, the
@@ -48,7 +46,6 @@ from .forward import ForwardModel, forward_model, noise_levels
 from .progress import Progress
 from .samples import QUANTITIES, Measured
 from .scoring import ALPHA, Score, apply_holm, beyond, decide, on_bound, score, shadow, strength_on_bound
-from .selection import Selection, inner_choice, overall_choice, procedure_residual, stability
 from .structure import Finding, Structure, structure
 
 Array = NDArray[np.float64]
@@ -87,8 +84,6 @@ class Diagnosis:
     #: Explanations (candidate tuples, the best first) that pass the rule, stand for different causes and that
     #: the data do not separate; then ``named`` is empty and the verdict names them all.
     ambiguous: tuple[tuple[str, ...], ...] = ()
-    #: The nested selection (None with fewer than 3 folds: then Holm's correction over all candidates and pairs).
-    selection: Selection | None = None
 
     @property
     def shrink(self) -> float:
@@ -247,19 +242,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
         scores.append(s)
     ranking = sorted(scores, key=lambda s: (not s.applicable, -(s.improvement if s.applicable else -1e9)))
     pair_scores = _pairs(runner, model, usable, ranking, fits, r_base, seed, pairs)
-    chosen = _select(runner, model, usable, ranking, fits, held, r_base, seed) if runner.inner_splits else None
-    if chosen is None:
-        apply_holm(ranking + pair_scores)
-    else:
-        gate = chosen.gate()
-        for s in ranking + pair_scores:
-            s.gate = gate if s.applicable else ""
-        for s in ranking:
-            if s.name != chosen.selected:
-                s.selection = f"not the candidate the nested selection chooses ({chosen.selected or 'none'})"
-            elif not chosen.majority:
-                s.selection = (f"chosen in only {chosen.stable} of {chosen.folds} outer folds ({chosen.choices()}): "
-                               "a weaker claim, not named")
+    apply_holm(ranking + pair_scores)
     for s in ranking:
         decide(s)
     for s in pair_scores:
@@ -268,8 +251,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
         shadow(s, ranking, pair_scores, cause)
     options = [s for s in ranking + pair_scores if s.nameable]
     explanation = max(options, key=lambda s: s.improvement) if options else None
-    qualified = [s for s in ranking + pair_scores if s.qualified]
-    rivals = _rivals(model, explanation, qualified, r_base, seed) if explanation is not None else []
+    rivals = _rivals(model, explanation, options, r_base, seed) if explanation is not None else []
     ambiguous = tuple([explanation.candidates] + [s.candidates for s in rivals]) if rivals else ()
     named = explanation.candidates if explanation is not None and not rivals else ()
     n_params = len(runner.base_params) + len(zero_all) + (explanation.n_extra if explanation is not None else 0)
@@ -297,17 +279,6 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
                   + (f": the baseline's held-out residual differs between them (permutation p = {clustering:.2g}); "
                      "gains are tested over them, more than half of them agreeing" if data.kind == "steady" else
                      "; gains are tested over them")))
-    if chosen is not None:
-        sc = chosen.score
-        notes.append(f"nested selection (an inner cross-validation in each fold's training units): the folds chose "
-                     f"{chosen.choices()}; on all data {chosen.selected or 'none'}"
-                     + (f", chosen (or another form of its cause) in {chosen.stable} of {chosen.folds} folds"
-                        if chosen.selected else "")
-                     + f"; its held-out gain {100 * sc.improvement:.0f} % (p = {sc.p_value:.2g}"
-                     + (f", {sc.units_better} of {sc.units_tested} units better)" if sc.test == "days" else ")")
-                     + ", one test, no correction over candidates")
-    else:
-        notes.append(f"{len(folds)} folds: no inner cross-validation; candidates and pairs Holm-corrected over all")
     notes += [f"noise of {q}: {s.sd * QUANTITIES[q][2]:.3g} {QUANTITIES[q][1]} ({s.source}"
               + (f", {s.dof} dof)" if s.dof else ")") for q, s in noise.items() if q in model.components]
     bar("done", 1.0)
@@ -315,26 +286,7 @@ def diagnose(data: Measured, base: TireParams, *, candidates: Sequence[str] | No
                      folds=folds, noise=noise, sinkage_zero=sinkage_zero, baseline=baseline, ranking=ranking,
                      pairs=pair_scores, explanation=explanation, named=named, before=before, after=after,
                      verdict=verdict, summary=summary, elapsed_s=time.perf_counter() - t0,
-                     notes=[n for n in notes if n], ambiguous=ambiguous, selection=chosen)
-
-
-def _select(runner: Runner, model: ForwardModel, usable: list[Candidate], ranking: list[Score],
-            fits: dict[str, dict[str, TaskResult]], held: dict[str, Array], r_base: Array, seed: int) -> Selection:
-    """The nested selection (:mod:`.selection`): inner fits of the base model and every single candidate on the
-    pairs of folds, each outer fold's choice, and the held-out test of the procedure."""
-    combos = [("baseline", [])] + [(c.name, [c]) for c in usable]
-    inner_fits = runner.fit_inner(combos, fits, "inner fits")
-    inner = runner.inner_heldout(inner_fits)
-    folds = runner.folds
-    eligible = {c.name: [not strength_on_bound(limited(c.params), fits[c.name][f"fold{f}"].values, dict(c.null))
-                         for f in range(len(folds))] for c in usable}
-    chosen, gains = inner_choice({c.name: inner[c.name] for c in usable}, inner["baseline"], eligible)
-    rows = [np.isin(model.units, test)[model.res_row] for test in folds]
-    r = procedure_residual(chosen, rows, held, r_base)
-    proc = score(Score("nested selection", "the candidate chosen inside each fold's training units", heldout=r),
-                 model, r_base, seed)
-    selected = overall_choice(ranking)
-    return Selection(chosen, gains, selected, proc, stability(chosen, selected, cause))
+                     notes=[n for n in notes if n], ambiguous=ambiguous)
 
 
 def _rivals(model: ForwardModel, explanation: Score, options: Sequence[Score], r_base: Array, seed: int

@@ -7,12 +7,6 @@ fitted from several starts on every split (never warm-started from the fit to
 all data, which has seen the held-out units); a candidate starts from the same
 split's baseline with the effect off, plus its own starts. All tasks of a stage
 advance together (:func:`..ident.solver.solve_batch`).
-
-For the nested selection (:mod:`.selection`) every model is also fitted on the
-training units of each pair of folds (f, g): that one fit predicts fold g for
-outer fold f's inner cross-validation and fold f for outer fold g's, so
-K (K - 1) / 2 inner fits serve all K outer folds. An inner fit starts from the
-outer fold f's fit (one fold fewer to fit, so few iterations are needed).
 """
 from __future__ import annotations
 
@@ -35,13 +29,6 @@ Array = NDArray[np.float64]
 BASE_STARTS = 4
 BASE_ITERATIONS = 40
 CANDIDATE_ITERATIONS = 30
-#: Iterations of an inner fit (warm-started from its outer fold's fit).
-INNER_ITERATIONS = 15
-
-
-def inner_key(f: int, g: int) -> str:
-    """Split key of the fit on all units but folds f and g (symmetric)."""
-    return f"inner{min(f, g)}_{max(f, g)}"
 
 
 class Runner:
@@ -57,10 +44,6 @@ class Runner:
         self.splits: list[tuple[str, NDArray[np.bool_], list[str]]] = [("all", np.ones(len(data), dtype=bool), [])]
         for f, test in enumerate(folds):
             self.splits.append((f"fold{f}", ~np.isin(units, test), list(test)))
-        #: Splits of the inner cross-validation: all units but folds f < g.
-        self.inner_splits: list[tuple[str, NDArray[np.bool_], list[str]]] = [
-            (inner_key(f, g), ~np.isin(units, list(folds[f]) + list(folds[g])), list(folds[f]) + list(folds[g]))
-            for f in range(len(folds)) for g in range(f + 1, len(folds))] if len(folds) >= 3 else []
 
     # -- tasks
     def nuisances(self, train: NDArray[np.bool_]) -> list[Param]:
@@ -151,32 +134,6 @@ class Runner:
             out.setdefault(name, {})[split] = res
         return out
 
-    def fit_inner(self, combos: Sequence[tuple[str, list[Candidate]]], outer: dict[str, dict[str, TaskResult]],
-                  stage: str) -> dict[str, dict[str, TaskResult]]:
-        """Fit each combination (``[]``: the base model) on every inner split, warm-started from the fit of the
-        lower outer fold of the pair (``outer[name][f"fold{f}"]``), one start each."""
-        tasks = []
-        for name, cands in combos:
-            extra = [p for c in cands for p in c.params]
-            for split, train, _ in self.inner_splits:
-                f = int(split[5:].split("_")[0])
-                params = self.base_params + extra + self.nuisances(train)
-                start = outer[name][f"fold{f}"].values
-                tasks.append(self.task((name, split, 0), params, x_of(params, start), train, name if cands else ""))
-        results = solve_batch(self.model, tasks, max_iter=INNER_ITERATIONS,
-                              progress=lambda f: self.progress(stage, f))
-        out: dict[str, dict[str, TaskResult]] = {}
-        for res in results:
-            out.setdefault(res.task.key[0], {})[res.task.key[1]] = res
-        return out
-
-    def inner_heldout(self, fits: dict[str, dict[str, TaskResult]]) -> dict[str, Array]:
-        """(K, n_res) inner held-out residuals of each model: row f holds, on the rows of every fold g != f, the
-        prediction of the fit on all folds but f and g (0 on fold f's own rows)."""
-        k = len(self.folds)
-        pieces = [(inner_key(f, g), g, f) for f in range(k) for g in range(k) if g != f]
-        return self._predict(fits, pieces, k)
-
     def heldout(self, fits: dict[str, dict[str, TaskResult]]) -> dict[str, Array]:
         """Held-out residual vector of each model: every row predicted by the fold that did not see its unit.
 
@@ -186,21 +143,13 @@ class Runner:
         use, and the unknown surface level of a test day on a test bed. In the sinkage frame, where the zero
         moves the deflection itself, it takes the mean of the training units' fitted zeros.
         """
-        pieces = [(f"fold{f}", f, 0) for f in range(len(self.folds))]
-        return {name: r[0] for name, r in self._predict(fits, pieces, 1).items()}
-
-    def _predict(self, fits: dict[str, dict[str, TaskResult]], pieces: Sequence[tuple[str, int, int]], slots: int
-                 ) -> dict[str, Array]:
-        """(slots, n_res) residuals per model: each (split key, fold, slot) piece fills the fold's rows of
-        row ``slot`` from the split's fit (see :meth:`heldout` for a held-out unit's own sinkage zero)."""
         model = self.model
-        out = {name: np.zeros((slots, model.n_res)) for name in fits}
+        out = {name: np.zeros(model.n_res) for name in fits}
         per_unit = self.zero_mode == "unit" and isinstance(model, SteadyModel)
         items, where = [], []
         for name, per_split in fits.items():
-            for key, f, slot in pieces:
-                test = self.folds[f]
-                res = per_split[key]
+            for f, test in enumerate(self.folds):
+                res = per_split[f"fold{f}"]
                 m = np.isin(model.units, test)[model.res_row]
                 if per_unit:
                     zeros = [v for k, v in res.values.items() if k.startswith("sinkage_zero[")]
@@ -208,16 +157,16 @@ class Runner:
                     values = {**res.values, **{f"sinkage_zero[{u}]": fill for u in test}}
                     items.append((Task(res.task.key, [], np.zeros(0), values, res.task.mask, res.task.signature),
                                   np.zeros(0), res.state))
-                    where.append((name, m, list(test), slot))
+                    where.append((name, m, list(test)))
                 else:
-                    out[name][slot, m] = res.residuals[m]
+                    out[name][m] = res.residuals[m]
         if not items:
             return out
         R, _ = evaluate(model, items)
         if self.profiled:
             again = []
             sink = model.res_component == "sinkage"
-            for (task, x, state), r, (_, m, test, _) in zip(items, R, where):
+            for (task, x, state), r, (_, m, test) in zip(items, R, where):
                 values = dict(task.fixed)
                 for u in test:
                     sel = m & sink & (model.res_unit == model.unit_names.index(u))
@@ -225,8 +174,8 @@ class Runner:
                         values[f"sinkage_zero[{u}]"] -= float(np.mean(r[sel])) * model.sigma["sinkage"]
                 again.append((Task(task.key, [], x, values, task.mask, task.signature), x, state))
             R, _ = evaluate(model, again)
-        for r, (name, m, _, slot) in zip(R, where):
-            out[name][slot, m] = r[m]
+        for r, (name, m, _) in zip(R, where):
+            out[name][m] = r[m]
         return out
 
     @property

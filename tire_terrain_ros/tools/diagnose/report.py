@@ -80,9 +80,9 @@ def pages(d: Diagnosis, figures: list[str]) -> tuple[str, str]:
         cells = [f"{c.rms_after:.3g} {c.unit} ({100 * (c.ratio - 1):+.0f} %; "
                  f"{c.ratio_interval[0]:.2f}..{c.ratio_interval[1]:.2f})" for c in (s.changes[q] for q in comps)]
         state = standing(d, s, "named", "passes the rule; a better one is named")
-        rows.append([str(i), s.name, s.label] + cells + [_pct(s.improvement), f"{s.p_rule:.2g}", state])
+        rows.append([str(i), s.name, s.label] + cells + [_pct(s.improvement), f"{s.p_holm:.2g}", state])
     page.table(["#", "candidate", "effect"] + [f"{QUANTITIES[q][0]} after (change; ratio 95 %)" for q in comps]
-               + ["weighted improvement", "p", "named?"], rows)
+               + ["weighted improvement", "Holm p", "named?"], rows)
     page.section("Baseline and noise")
     base = d.baseline
     page.para("Fitted base parameters (all data): " + ", ".join(f"{k} = {v:.4g}" for k, v in base.values.items())

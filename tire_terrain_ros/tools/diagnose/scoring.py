@@ -7,18 +7,8 @@ intervals from a bootstrap over held-out units. A candidate is **named** only if
 
 1. it removes at least :data:`MIN_IMPROVEMENT` of the baseline's held-out
    squared error (noise-weighted, all components),
-2. that gain is beyond noise, and the candidate is the one a nested selection
-   chooses (:mod:`.selection`): inside each outer fold's training units an inner
-   cross-validation chooses the best candidate (or none); the outer held-out
-   units score that *procedure* in one test (p <= :data:`ALPHA`, no correction
-   over candidates, which cost most of the power of 4-6 test days); the
-   candidate named is what the procedure chooses on all data, chosen (or another
-   form of its cause) in more than half of the outer folds. The candidate's own
-   held-out gain must pass the same test. A pair is tested only once the
-   procedure has passed (a serial gatekeeping order: the family of pairs at full
-   ALPHA, Bonferroni within it). With fewer than 3 folds there is no inner
-   cross-validation: the p-values are then Holm-corrected over every candidate
-   and pair tested. The test, with most held-out units agreeing:
+2. that gain is beyond noise, Holm-corrected over every candidate and pair
+   tested (p <= :data:`ALPHA`), with most held-out units agreeing:
 
    - where the statistical unit is the row (the baseline's held-out residual shows
      no effect of the held-out unit), the paired sign-flip randomisation test of the
@@ -132,9 +122,8 @@ class Score:
         heldout_sse: sum of squared weighted held-out residuals.
         improvement: 1 - heldout_sse / the baseline's.
         ci95: bootstrap 95 % interval of the improvement (held-out units resampled).
-        p_value: one-sided p of "no better than the baseline" (module docstring); p_rule the p the rule reads
-            (p_value; Holm-corrected over all when there is no nested selection, then ``p_kind`` is 'Holm p');
-            p_sign the sign-flip randomisation p of the per-unit differences (consistency).
+        p_value: one-sided p of "no better than the baseline" (module docstring); p_holm after Holm's
+            correction; p_sign the sign-flip randomisation p of the per-unit differences (consistency).
         test: which test gave p_value: 'rows' (sign-flip over rows), 'days' (log ratios over the held-out
             units of a steady table, most of them agreeing) or 'blocks' (log ratios over the time blocks of
             a series, their sign-flip p agreeing); units_better / units_tested: held-out units whose squared
@@ -145,10 +134,6 @@ class Score:
         shadowed_by: the better stand-in whose part of the error it takes (rule 5: not named).
         beyond_best: for a pair, the share of the baseline's squared error it removes beyond its better
             member; p_beyond the sign-flip p of that gain.
-        gate: why the nested selection supports naming nothing ('' when it passed, or without one).
-        selection: for a single, why the nested selection does not name it ('' when it does): another
-            candidate is chosen, or it is chosen in too few outer folds.
-        qualified: it meets every clause but the choice of the nested selection (a rival of the named one).
         nameable: it meets the naming rule.
     """
 
@@ -165,8 +150,7 @@ class Score:
     improvement: float = math.nan
     ci95: tuple[float, float] = (math.nan, math.nan)
     p_value: float = math.nan
-    p_rule: float = math.nan
-    p_kind: str = "p"
+    p_holm: float = math.nan
     p_sign: float = math.nan
     test: str = ""
     units_better: int = 0
@@ -177,9 +161,6 @@ class Score:
     shadowed_by: str = ""
     beyond_best: float = math.nan
     p_beyond: float = math.nan
-    gate: str = ""
-    selection: str = ""
-    qualified: bool = False
     nameable: bool = False
 
     @property
@@ -191,8 +172,8 @@ class Score:
 
     @property
     def significant(self) -> bool:
-        """Its own gain beyond noise (``p_rule``), with most held-out units agreeing."""
-        return bool(self.p_rule <= ALPHA and self.agreeing)
+        """Beyond noise after Holm's correction, with most held-out units agreeing."""
+        return bool(self.p_holm <= ALPHA and self.agreeing)
 
     @property
     def material(self) -> bool:
@@ -226,11 +207,7 @@ class Score:
         if not self.significant:
             agree = (f"{self.units_better} of {self.units_tested} units better" if self.test == "days" else
                      f"units agreeing: sign-flip p = {self.p_sign:.2g}")
-            reasons.append(f"not beyond noise ({self.p_kind} = {self.p_rule:.2g}, {agree})")
-        if self.gate:
-            reasons.append(self.gate)
-        elif self.selection and not reasons:
-            reasons.append(self.selection)
+            reasons.append(f"not beyond noise (Holm p = {self.p_holm:.2g}, {agree})")
         if len(self.candidates) > 1 and math.isfinite(self.beyond_best) and not self.nameable and not reasons:
             reasons.append("no better than its better member")
         return "; ".join(reasons)
@@ -355,24 +332,19 @@ def log_ratio_pvalue(before: Array, after: Array) -> float:
 
 
 def apply_holm(scores: Sequence[Score]) -> None:
-    """Holm-adjust the p-values of every tested score (one family: all candidates and pairs); used where there is
-    no nested selection (fewer than 3 folds)."""
+    """Holm-adjust the p-values of every tested score (one family: all candidates and pairs)."""
     tested = [s for s in scores if s.applicable and math.isfinite(s.p_value)]
     for s, p in zip(tested, holm([s.p_value for s in tested])):
-        s.p_rule, s.p_kind = p, "Holm p"
+        s.p_holm = p
 
 
 def decide(s: Score, n_pairs: int = 1) -> bool:
     """The naming rule (module docstring); a pair must also beat its better member materially and beyond
-    noise (t and sign-flip p <= ALPHA / number of pairs). Sets ``qualified`` (every clause but the nested
-    selection's choice) and ``nameable``."""
-    if s.applicable and math.isnan(s.p_rule):
-        s.p_rule = s.p_value
-    ok = (s.applicable and s.material and s.significant and not s.worsened and not s.stand_in and not s.gate)
+    noise (t and sign-flip p <= ALPHA / number of pairs)."""
+    ok = s.applicable and s.material and s.significant and not s.worsened and not s.stand_in
     if ok and len(s.candidates) > 1:
         ok = bool(s.beyond_best >= MIN_IMPROVEMENT and s.p_beyond <= ALPHA / max(n_pairs, 1))
-    s.qualified = bool(ok)
-    s.nameable = bool(ok and not s.selection)
+    s.nameable = bool(ok)
     return s.nameable
 
 
@@ -381,10 +353,9 @@ def shadow(s: Score, singles: Sequence[Score], pairs: Sequence[Score], cause: Ca
 
     A single is shadowed when the pair of it (or another form of its cause, by ``cause``) with the stand-in
     adds less than MIN_IMPROVEMENT beyond the stand-in, or not beyond noise; a pair when one of its members is
-    shadowed and the pair does not beat that stand-in by MIN_IMPROVEMENT. Call it on the singles first. It acts
-    on qualified scores (a shadowed one is no rival of the named one either).
+    shadowed and the pair does not beat that stand-in by MIN_IMPROVEMENT. Call it on the singles first.
     """
-    if not s.qualified:
+    if not s.nameable:
         return False
     if len(s.candidates) > 1:
         by_name = {m.name: m for m in singles}
@@ -392,7 +363,7 @@ def shadow(s: Score, singles: Sequence[Score], pairs: Sequence[Score], cause: Ca
             other = by_name[member].shadowed_by if member in by_name else ""
             stand_in = next((m for m in singles if m.name == other), None)
             if stand_in is not None and s.improvement - stand_in.improvement < MIN_IMPROVEMENT:
-                s.qualified, s.nameable, s.shadowed_by = False, False, other
+                s.nameable, s.shadowed_by = False, other
                 return True
         return False
     for other in singles:
@@ -404,7 +375,7 @@ def shadow(s: Score, singles: Sequence[Score], pairs: Sequence[Score], cause: Ca
         if pair is None or not math.isfinite(pair.beyond_best):
             continue
         if pair.beyond_best < MIN_IMPROVEMENT or pair.p_beyond > ALPHA:
-            s.qualified, s.nameable, s.shadowed_by = False, False, other.name
+            s.nameable, s.shadowed_by = False, other.name
             return True
     return False
 

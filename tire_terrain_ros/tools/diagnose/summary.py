@@ -22,13 +22,7 @@ The summary is read by programs (the blind suite, CI); its stable keys are:
   the imposed input, not a component;
 - ``frame``: ``"load"`` or ``"sinkage"``;
 - ``heldout_unit``: ``"test_date"``, ``"trial_num"``, ``"trial"``,
-  ``"k-fold rows"``, ``"time block"`` or the name given with ``group_column``;
-- ``selection``: the nested selection (null with fewer than 3 folds)
-  ``{"chosen", "selected", "stable", "folds", "improvement", "p_value",
-  "units_better", "units_tested", "passed", "why_not"}``: per outer fold the
-  candidate chosen on its training units (``""``: none), the choice on all data,
-  the folds that chose it (or another form of its cause), and the held-out test
-  of the procedure.
+  ``"k-fold rows"``, ``"time block"`` or the name given with ``group_column``.
 
 Further keys (``summary``, ``left``, ``ranking``, ``pairs``, ``noise``, ...) are
 for people and may grow.
@@ -76,8 +70,7 @@ class ScoreSummary(TypedDict):
     improvement: float | None
     ci95: list[float | None]
     p_value: float | None
-    p_rule: float | None
-    p_kind: str
+    p_holm: float | None
     p_sign: float | None
     test: str
     units_better: int
@@ -91,22 +84,6 @@ class ScoreSummary(TypedDict):
     beyond_best: float | None
     p_beyond: float | None
     components: dict[str, ComponentSummary]
-
-
-class SelectionSummary(TypedDict):
-    """The nested selection: each outer fold's choice, the choice on all data, and the procedure's test."""
-
-    chosen: list[str]
-    inner_gain: list[float | None]
-    selected: str
-    stable: int
-    folds: int
-    improvement: float | None
-    p_value: float | None
-    units_better: int
-    units_tested: int
-    passed: bool
-    why_not: str
 
 
 class BinSummary(TypedDict):
@@ -160,7 +137,6 @@ class Summary(TypedDict):
     frame: str
     frame_reason: str
     heldout_unit: str
-    selection: SelectionSummary | None
     heldout_units: list[str]
     folds: list[list[str]]
     sinkage_zero: str
@@ -199,8 +175,8 @@ def score_dict(s: Score, mean_load: float) -> ScoreSummary:
         "k_w_par", "k_w_perp", "k_f_par", "k_f_perp", "mu"))}
     return {"name": s.name, "label": s.label, "candidates": list(s.candidates), "n_extra": s.n_extra,
             "applicable": s.applicable, "reason": s.reason, "improvement": num(s.improvement),
-            "ci95": [num(v) for v in s.ci95], "p_value": num(s.p_value), "p_rule": num(s.p_rule),
-            "p_kind": s.p_kind, "p_sign": num(s.p_sign), "test": s.test, "units_better": s.units_better,
+            "ci95": [num(v) for v in s.ci95], "p_value": num(s.p_value), "p_holm": num(s.p_holm),
+            "p_sign": num(s.p_sign), "test": s.test, "units_better": s.units_better,
             "units_tested": s.units_tested, "significant": s.significant, "passes_rule": s.nameable,
             "why_not": s.why_not(),
             "trade": s.trade() if s.changes else "", "fitted": own, "at_bound": list(s.at_bound),
@@ -220,18 +196,6 @@ def structure_dict(st: Structure) -> StructureSummary:
             "tests": [finding_dict(f) for f in st.findings], "not_in_data": list(st.missing)}
 
 
-def selection_dict(d: Diagnosis) -> SelectionSummary | None:
-    c = d.selection
-    if c is None:
-        return None
-    s = c.score
-    return {"chosen": list(c.chosen), "inner_gain": [num(g) for g in c.inner_gain], "selected": c.selected,
-            "stable": c.stable, "folds": c.folds, "improvement": num(s.improvement), "p_value": num(s.p_value),
-            "units_better": s.units_better, "units_tested": s.units_tested, "passed": c.passed,
-            "why_not": c.gate() or ("" if c.majority or not c.selected else
-                                    f"chosen in only {c.stable} of {c.folds} folds")}
-
-
 def mean_load(d: Diagnosis) -> float:
     load = d.data.values["load"]
     return float(np.nanmean(load)) if np.isfinite(load).any() else math.nan
@@ -246,7 +210,6 @@ def summary_dict(d: Diagnosis, figures: list[str] | None = None) -> Summary:
         "summary": d.summary,
         "components": {q: change_dict(c, w) for q, c in final.changes.items()},
         "frame": d.frame, "frame_reason": d.frame_reason, "heldout_unit": d.units.name,
-        "selection": selection_dict(d),
         "heldout_units": d.units.units, "folds": d.folds, "sinkage_zero": d.sinkage_zero,
         "data": d.data.name, "kind": d.data.kind, "rows": len(d.data),
         "heldout_shrink": num(d.shrink),
@@ -290,20 +253,15 @@ def format_text(d: Diagnosis) -> str:
     lines = [f"diagnosis of {d.data.name}: {d.verdict.upper()}", f"  {d.summary}",
              f"  frame: {d.frame} ({d.frame_reason}); held-out unit: {d.units.name}, {len(d.folds)} folds"]
     lines += [f"  {t}" for t in component_lines(d)]
-    if d.selection is not None:
-        c = d.selection
-        lines.append(f"  nested selection: folds chose {c.choices()}; on all data {c.selected or 'none'}; held-out "
-                     f"gain {_pct(c.score.improvement)} (p = {c.score.p_value:.2g})"
-                     + (f": {c.gate()}" if c.gate() else ""))
     left = d.after.significant
     if left:
         lines.append("  left in the held-out residual (Holm-corrected):")
         lines += [f"    {QUANTITIES[f.component][0]}: {f.where} (p = {f.p_holm:.2g})" for f in left[:6]]
-    lines.append("  candidates (held-out change per component, weighted improvement, own p, named):")
+    lines.append("  candidates (held-out change per component, weighted improvement, Holm p, named):")
     for s in d.ranking + d.pairs:
         if s.applicable:
             state = standing(d, s, "NAMED", "passes, a better one is named")
-            lines.append(f"    {s.name:<28} {s.trade():<40} {_pct(s.improvement):>9} p={s.p_rule:<7.2g} {state}")
+            lines.append(f"    {s.name:<28} {s.trade():<40} {_pct(s.improvement):>9} p={s.p_holm:<7.2g} {state}")
         else:
             lines.append(f"    {s.name:<28} not tested: {s.reason}")
     if d.after.missing:
