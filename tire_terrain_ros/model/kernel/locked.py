@@ -33,11 +33,11 @@ from numpy.typing import NDArray
 
 from ..law import SpokeLaw
 from .disc import resolve_disc, resolve_lateral_nonlinear
-from .law import (_OPTS, A1, C1, C2, COEFFICIENTS, COUPLE, D, EXC_D, EXC_L, FLAGS, MU_CAP, N_EXP, NCOEF, R,
+from .law import (_OPTS, A1, C1, C2, COUPLE, D, EXC_D, EXC_L, FLAGS, MU_CAP, N_EXP, R,
                   S_LAT, SF_LAT, SF_PAR, SF_PERP, SLIP_SINK, SW_PAR, T_COEFF, friction, resolve_nonlinear,
                   soil_shear, stiffness, terrain_solve)
 from .steady3d import OUTPUTS
-from .wheel_step import law_flags
+from .wheel_step import law_flags, point_coefficients, warm_coefficients
 
 __all__ = ["OUTPUTS", "locked_pass", "locked_sums", "warm"]
 
@@ -226,9 +226,7 @@ def locked_sums(law: SpokeLaw, shape: tuple[int, ...], delta: NDArray[np.float64
     """The compiled locked pass at every operating point of ``shape`` (``law``'s arrays broadcast to it): the
     integrals the caller's closing forms need, by name (:data:`OUTPUTS`), each of ``shape``."""
     size = int(np.prod(shape))
-    coef = np.empty((size, NCOEF))
-    for k, name in enumerate(COEFFICIENTS):
-        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    coef = point_coefficients(law, shape)
     sw_perp = np.ascontiguousarray(np.broadcast_to(np.asarray(law.sw_perp, dtype=float), shape)).reshape(-1)
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
             for a in (delta, drag_x, drag_y, omega, locked_travel)]
@@ -239,10 +237,7 @@ def locked_sums(law: SpokeLaw, shape: tuple[int, ...], delta: NDArray[np.float64
 
 def warm() -> None:
     """Compile (or load from the disk cache) the kernel with the types every call passes."""
-    coef = np.zeros((1, NCOEF))
-    for name in ("radius", "a1", "a2", "sw_par", "mu_cap", "sinkage_exponent", "rate_friction_ref_m_s",
-                 "excavation_scale_m", "s_lat"):
-        coef[0, COEFFICIENTS.index(name)] = 1.0
+    coef = warm_coefficients()
     one = np.array([0.1])
     for lateral in (False, True):
         locked_pass(coef, np.ones(1), np.zeros(len(FLAGS), dtype=np.int64), one, np.array([1.0]), np.zeros(1),

@@ -27,10 +27,10 @@ from numpy.typing import NDArray
 
 from ..law import SpokeLaw
 from .disc import resolve_disc, resolve_lateral_nonlinear
-from .law import (_OPTS, C1, C2, COEFFICIENTS, COUPLE, FLAGS, NCOEF, R, S_LAT, SF_LAT, SF_PAR, SF_PERP,
+from .law import (_OPTS, C1, C2, COUPLE, FLAGS, R, S_LAT, SF_LAT, SF_PAR, SF_PERP,
                   effective_penetration, friction, soil_shear)
 from .steady import OUTPUTS as PLANAR_OUTPUTS
-from .wheel_step import law_flags
+from .wheel_step import law_flags, point_coefficients, warm_coefficients
 
 __all__ = ["OUTPUTS", "steady_pass_3d", "steady_sums_3d", "warm"]
 
@@ -166,9 +166,7 @@ def steady_sums_3d(law: SpokeLaw, shape: tuple[int, ...], delta: NDArray[np.floa
     """The compiled 3-D rolling pass at every operating point of ``shape`` (``law``'s arrays broadcast to it):
     the integrals the caller's closing forms need, by name (:data:`OUTPUTS`), each of ``shape``."""
     size = int(np.prod(shape))
-    coef = np.empty((size, NCOEF))
-    for k, name in enumerate(COEFFICIENTS):
-        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    coef = point_coefficients(law, shape)
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
             for a in (delta, travel, travel_y, omega)]
     out = np.empty((len(OUTPUTS), size))
@@ -178,10 +176,7 @@ def steady_sums_3d(law: SpokeLaw, shape: tuple[int, ...], delta: NDArray[np.floa
 
 def warm() -> None:
     """Compile (or load from the disk cache) the kernel with the types every call passes."""
-    coef = np.zeros((1, NCOEF))
-    for name in ("radius", "a1", "a2", "sw_par", "mu_cap", "sinkage_exponent", "rate_friction_ref_m_s",
-                 "excavation_scale_m", "s_lat"):
-        coef[0, COEFFICIENTS.index(name)] = 1.0
+    coef = warm_coefficients()
     one = np.array([0.1])
     steady_pass_3d(coef, np.zeros(len(FLAGS), dtype=np.int64), one, np.array([0.9]), one,
                    np.array([1.0]), 5, np.empty((len(OUTPUTS), 1)))

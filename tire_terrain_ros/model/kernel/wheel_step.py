@@ -40,6 +40,24 @@ def coefficient_table(law: SpokeLaw, n_wheels: int) -> np.ndarray:
     return table
 
 
+def point_coefficients(law: SpokeLaw, shape: tuple[int, ...]) -> np.ndarray:
+    """(P, NCOEF) coefficients of a ``SpokeLaw`` at each of the P operating points of ``shape`` (its arrays
+    broadcast to it): the steady passes' layout."""
+    coef = np.empty((int(np.prod(shape)), NCOEF))
+    for k, name in enumerate(COEFFICIENTS):
+        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    return coef
+
+
+def warm_coefficients() -> np.ndarray:
+    """(1, NCOEF) coefficients of a plain wheel, for compiling the kernels: every divisor and scale set to 1."""
+    coef = np.zeros((1, NCOEF))
+    for name in ("radius", "a1", "a2", "sw_par", "mu_cap", "sinkage_exponent", "rate_friction_ref_m_s",
+                 "excavation_scale_m", "s_lat"):
+        coef[0, COEFFICIENTS.index(name)] = 1.0
+    return coef
+
+
 def law_flags(law: SpokeLaw) -> np.ndarray:
     """The law's batch-level switches, in :data:`~.planar.FLAGS` order (int64, 0/1)."""
     values = {"nonlinear": law.nonlinear, "history": law.history, "terrain": law.history, "shear": law.shear,
@@ -135,9 +153,7 @@ def steady_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, travel
     """The compiled planar rolling pass at every operating point of ``shape``: the integrals the
     caller's closing forms need, by name (:data:`~.steady.OUTPUTS`), each of ``shape``."""
     size = int(np.prod(shape))
-    coef = np.empty((size, NCOEF))
-    for k, name in enumerate(COEFFICIENTS):
-        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    coef = point_coefficients(law, shape)
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1) for a in (delta, travel, omega)]
     out = np.empty((len(STEADY_OUTPUTS), size))
     steady_pass(coef, law_flags(law), *flat, int(n_points), out)
@@ -148,9 +164,7 @@ def pressing_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, n_po
     """The compiled vertical loading at every deflection of ``shape`` (``law``'s arrays broadcast to it):
     load, horizontal force and slip share by name (:data:`~.steady.PRESSING_OUTPUTS`), each of ``shape``."""
     size = int(np.prod(shape))
-    coef = np.empty((size, NCOEF))
-    for k, name in enumerate(COEFFICIENTS):
-        coef[:, k] = np.broadcast_to(np.asarray(getattr(law, name), dtype=float), shape).reshape(-1)
+    coef = point_coefficients(law, shape)
     out = np.empty((len(PRESSING_OUTPUTS), size))
     pressing_pass(coef, law_flags(law), np.ascontiguousarray(np.broadcast_to(delta, shape), dtype=float).reshape(-1),
                   int(n_points), out)
@@ -160,10 +174,7 @@ def pressing_sums(law: SpokeLaw, shape: tuple[int, ...], delta: np.ndarray, n_po
 def warm() -> None:
     """Compile (or load from the cache) the kernels with the types every step passes."""
     n, m = 1, 12
-    coef = np.zeros((n, NCOEF))
-    for name in ("radius", "a1", "a2", "sw_par", "mu_cap", "sinkage_exponent", "rate_friction_ref_m_s",
-                 "excavation_scale_m", "s_lat"):
-        coef[0, COEFFICIENTS.index(name)] = 1.0
+    coef = warm_coefficients()
     opts = np.array([1e-3, 1e-12, 0.004, 0.004, 10.0, 1.0, 0.0])
     start = np.zeros((8, n))
     start[1] = 0.9
