@@ -7,11 +7,12 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from tire_terrain_ros.model import TireParams, steady_rolling, steady_state
 from tire_terrain_ros.model.effects import Effects
+from tire_terrain_ros.model.errors import ParameterError
 from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.loading import compiled_locked_pass
 from tire_terrain_ros.model.steady import SteadyRolling
@@ -39,7 +40,8 @@ def drag_table(radius: float, angles: tuple[float, ...]) -> tuple[np.ndarray, ..
 
 def assert_locked_agree(ref: SteadyRolling, fast: SteadyRolling, radius: float, rel: float) -> None:
     """Every field to ``rel`` of its scale (forces: the largest finite load; moments: that load times R; powers:
-    the largest finite dissipation or that load times 1 m/s), infinite and NaN entries in the same places."""
+    the largest finite dissipation or that load times 1 m/s; the field's own largest finite value where that is
+    larger), infinite and NaN entries in the same places."""
     finite = np.isfinite(ref.load_n)
     load = float(np.abs(ref.load_n[finite]).max(initial=0.0)) or 1.0
     power = max(float(np.abs(ref.dissipation_w[np.isfinite(ref.dissipation_w)]).max(initial=0.0)), load)
@@ -49,6 +51,8 @@ def assert_locked_agree(ref: SteadyRolling, fast: SteadyRolling, radius: float, 
         same = ~np.isfinite(want)
         np.testing.assert_array_equal(got[same], want[same], err_msg=name)
         scale = power if name.endswith("_w") else load * (radius if name.endswith("_nm") else 1.0)
+        # or the field's own largest value: an aligning moment of spokes sliding near a zero sliding slope
+        scale = max(scale, float(np.abs(want[~same]).max(initial=0.0)))
         np.testing.assert_allclose(got[~same], want[~same], rtol=0.0, atol=rel * scale, err_msg=name)
 
 
@@ -61,7 +65,7 @@ def test_locked_rows_run_through_the_locked_kernel(monkeypatch):
     kernel = module.locked_pass
 
     def counted(*args):
-        calls.append((args[3].size, args[-2]))
+        calls.append((args[2].size, args[-2]))
         return kernel(*args)
 
     monkeypatch.setattr(module, "locked_pass", counted)
@@ -78,20 +82,53 @@ def test_locked_rows_run_through_the_locked_kernel(monkeypatch):
 
 @settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 @given(data=st.data(), lateral=st.booleans(), travel=st.sampled_from([0.0, 0.003, 0.05, math.inf]),
-       angle=st.floats(-0.5 * math.pi, 0.5 * math.pi))
-def test_locked_pass_through_the_kernel_agrees(data, lateral, travel, angle):
+       angle=st.one_of(st.floats(-0.5 * math.pi, 0.5 * math.pi), st.sampled_from([1e-9, -1e-9, 1e-5])),
+       self_locking=st.booleans())
+def test_locked_pass_through_the_kernel_agrees(data, lateral, travel, angle, self_locking):
     """One random parameter set (variant, lateral stiffnesses, damping, up to three effects), dragged straight
     and obliquely at three deflections and two speeds, after a random travel since it locked: every field to
-    1e-12 of its scale (1e-10 with expm1/log1p effects), the limits of an unbounded stick in the same places."""
+    1e-12 of its scale (1e-10 with expm1/log1p effects), the limits of an unbounded stick in the same places.
+    Half the sets take the self-locking tyre's stiffnesses (MODEL.md's a < 0 example, at a random mu), so
+    oblique drags reach the spokes without a slip bound at mu |d_x|, also a hair off straight."""
     params = data.draw(tyres(360))
+    if self_locking:
+        try:
+            params = params.replace(k_w_par=1e3, k_w_perp=1e4, k_f_par=1e5, k_f_perp=1e5,
+                                    mu=data.draw(st.floats(0.6, 1.2)))
+        except ParameterError:  # e.g. a non-linear terrain spring with mu beyond this tyre's cap
+            assume(False)
     angles = (0.0, angle) if not lateral else DRAG_ANGLES + (angle,)
     delta, omega, vx, vy = drag_table(params.radius_m, angles)
     if not lateral:
         vy = np.zeros_like(vy)
-    ref, fast = on_both_backends(lambda: steady_state(params, delta, omega, vx, vy, n_points=151,
-                                                      locked_travel_m=travel))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        ref, fast = on_both_backends(lambda: steady_state(params, delta, omega, vx, vy, n_points=151,
+                                                          locked_travel_m=travel))
     assert fast.load_n.shape == (3, len(angles), 2)
     assert_locked_agree(ref, fast, params.radius_m, tolerance([params]))
+
+
+@pytest.mark.parametrize("angle", [1e-9, -1e-9, 1e-6, 0.3, -0.2, 0.6, 2.2])
+@pytest.mark.parametrize("lateral_stiffness", [None, 3e3])
+def test_the_kernel_gives_the_oblique_drags_limits_as_numpy_does(angle, lateral_stiffness):
+    """The self-locking tyre and an ordinary one dragged near straight and obliquely, ahead and back, with the
+    tangential or a lateral stiffness of their own: the same infinities (load, pull, torque) in the same
+    places, the finite fields (the side force of the spokes that slide, the moments) to 1e-12."""
+    ordinary = TireParams(radius_m=SMALL_R, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5,
+                          mu=0.7)
+    for p in (SELF_LOCKING, ordinary):
+        if lateral_stiffness is not None:
+            p = p.replace(k_w_lat=lateral_stiffness)
+        delta = np.array([0.02, 0.05, 0.1])[:, None] * SMALL_R
+        speed = np.array([0.01, -0.01])  # ahead, back
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)
+            ref, fast = on_both_backends(lambda: steady_state(p, delta, 0.0, speed * math.cos(angle),
+                                                              -abs(speed) * math.sin(angle), n_points=121))
+        assert_locked_agree(ref, fast, SMALL_R, 1e-12)
+        if p is SELF_LOCKING and abs(angle) < 1e-3:
+            assert np.all(np.isinf(fast.load_n[2])) and np.all(np.isfinite(fast.side_force_n))
 
 
 @pytest.mark.parametrize("lateral", [False, True])
@@ -139,8 +176,8 @@ def test_a_locked_batch_with_parameter_arrays_agrees(monkeypatch):
 def test_an_unbounded_stick_gives_its_limits_on_both_backends(monkeypatch, backend):
     """MODEL.md's a <= 0 dragged for good: load +inf, net pull -inf, torque +inf, gross thrust -inf, the input
     power (the drawbar's; a locked axle does no work) equal to the dissipation, +inf, and no side force nor
-    moments on a straight drag, planar, in 3-D and beside oblique drags (which have a bound: finite); no
-    RuntimeWarning on the way."""
+    moments on a straight drag, planar, in 3-D and beside oblique drags (steep enough to have a bound at
+    mu |d_x|: finite); a hair off straight, the same limits; no RuntimeWarning on the way."""
     monkeypatch.setenv("TIRE_TERRAIN_BACKEND", backend)
     delta = 0.1 * SMALL_R
     with warnings.catch_warnings():
@@ -148,13 +185,18 @@ def test_an_unbounded_stick_gives_its_limits_on_both_backends(monkeypatch, backe
         runs = [steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121),
                 steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121, always_3d=True),
                 steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121,
-                               slip_angle_rad=np.array([0.0, 0.3, -0.2]))]
+                               slip_angle_rad=np.array([0.0, 0.6, -0.8]))]
+        near = steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121,
+                              slip_angle_rad=np.array([1e-9, -1e-9, 0.3, -0.2]))
     for r in runs:
         row = lambda a: float(np.asarray(a).reshape(-1)[0])  # noqa: E731 (the straight drag)
         assert [row(r.load_n), row(r.net_pull_n), row(r.torque_y_nm), row(r.gross_thrust_n)] == [
             math.inf, -math.inf, math.inf, -math.inf]
         assert row(r.input_power_w) == row(r.dissipation_w) == math.inf
         assert row(r.side_force_n) == row(r.aligning_moment_nm) == row(r.overturning_moment_nm) == 0.0
+    assert np.all(near.load_n == math.inf) and np.all(near.net_pull_n == -math.inf)
+    assert np.all(near.torque_y_nm == math.inf) and np.all(near.input_power_w == math.inf)
+    assert np.all(np.isfinite(near.side_force_n)) and np.all(np.sign(near.side_force_n) == [1.0, -1.0, 1.0, -1.0])
     rigid = SELF_LOCKING.replace(k_f_par=math.inf, k_f_perp=math.inf, effects=Effects(soil_wedge_weight_n_m3=4e4))
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -5,7 +5,10 @@ import warnings
 import numpy as np
 import pytest
 
-from tire_terrain_ros.model import SpokeWheels, TireParams, steady_rolling
+from tire_terrain_ros.model import SpokeWheels, TireParams, steady_rolling, steady_state
+from tire_terrain_ros.model.contact import effective_stiffness
+from tire_terrain_ros.model.law import SpokeLaw
+from tire_terrain_ros.model.locked import locked_anchor
 from tire_terrain_ros.model.steady import param_arrays
 from tire_terrain_ros.tools.ident.locked import locked_forces
 
@@ -77,3 +80,85 @@ def test_the_fits_self_locking_set_gives_the_limits_and_no_nan(effects):
     assert float(deep["fx"][1]) < 0.0 < float(deep["load"][1]) and float(deep["ty"][1]) > 0.0
     ref = steady_rolling(model, 0.015, -np.inf, 0.17, n_points=61)
     assert float(deep["ty"][1]) == pytest.approx(float(ref.torque_y_nm), rel=1e-12)
+
+
+def sliding_slope_at(phi: np.ndarray, p: TireParams, drag_x: float) -> np.ndarray:
+    """a(phi) of an oblique drag: the forward bound at the friction mu |d_x| (F_x = -mu d_x F_z)."""
+    return sliding_slope_a(phi, p.replace(mu=p.mu * abs(drag_x)))
+
+
+def test_the_oblique_anchor_is_the_closed_form_and_unbounded_where_its_slope_is_not_positive():
+    """F_x = -mu d_x F_z solved for the stretch: dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12) (K from
+    contact.effective_stiffness) where the slope is positive, -sign(d_x) inf where it is not and the spoke
+    is in contact, the tip (no stretch) outside; the lateral offset -mu F_z d_y s_lat, 0 on an unbounded stick."""
+    law = SpokeLaw.build([SELF_LOCKING])
+    phi = np.linspace(-0.5, 0.5, 201)[:, None]
+    cos_phi, sin_phi = np.cos(phi), np.sin(phi)
+    pen = np.maximum(R * cos_phi - 0.9 * R, 0.0)
+    angle = np.array([0.05, -0.3, 0.7, math.pi - 0.1, -2.9])
+    drag_x, drag_y = np.cos(angle), -np.sin(angle)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        anchor, lateral = locked_anchor(law, cos_phi, sin_phi, pen, law.mu, drag_x, drag_y)
+    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
+    slope = k11 + law.mu * drag_x * k12
+    bounded = slope > 0.0
+    stuck = ~bounded & (pen > 0.0)
+    assert stuck.any() and bounded.any() and np.any(~bounded & (pen == 0.0))
+    dx = pen * (k12 + law.mu * drag_x * k22) / np.where(bounded, slope, 1.0)
+    np.testing.assert_allclose(anchor[bounded], (R * sin_phi - dx)[np.broadcast_to(bounded, dx.shape)],
+                               rtol=1e-11, atol=1e-16)  # rounding of the slope near its zero crossing
+    np.testing.assert_array_equal(anchor[stuck], np.broadcast_to(-np.sign(drag_x) * np.inf, stuck.shape)[stuck])
+    outside = ~bounded & (pen == 0.0)
+    np.testing.assert_array_equal(anchor[outside], np.broadcast_to(R * sin_phi, outside.shape)[outside])
+    normal = k22 * pen - k12 * dx
+    np.testing.assert_allclose(lateral[bounded], (-law.mu * normal * drag_y * law.s_lat)[bounded],
+                               rtol=1e-11, atol=1e-18)
+    assert np.all(lateral[stuck] == 0.0)
+
+
+def test_an_oblique_drag_tends_to_the_straight_one_where_a_spoke_has_no_slip_bound():
+    """Dragged a hair off straight (either side, ahead and back), the self-locking tyre gives the straight
+    drag's limits: load +inf, net pull and gross thrust -+inf, torque +-inf (a finite 578.6 N load before);
+    the side force, from the spokes that slide, vanishes with d_y; no RuntimeWarning."""
+    delta, speed = 0.1 * R, 0.17 * R
+    fields = ("load_n", "net_pull_n", "torque_y_nm", "gross_thrust_n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for ahead in (1.0, -1.0):
+            straight = steady_state(SELF_LOCKING, delta, 0.0, ahead * speed, 0.0, n_points=121)
+            want = [float(getattr(straight, f)) for f in fields]
+            assert want == [math.inf, -ahead * math.inf, ahead * math.inf, -ahead * math.inf]
+            for vy in (1e-9, -1e-9, 1e-6 * speed):
+                near = steady_state(SELF_LOCKING, delta, 0.0, ahead * speed, vy, n_points=121)
+                assert [float(getattr(near, f)) for f in fields] == want
+                side = float(near.side_force_n)
+                assert np.sign(side) == -np.sign(vy) and abs(side) < 1e-3 * abs(vy) / 1e-9
+    # unbounded exactly where MODEL.md's a(phi) at mu |d_x| is negative somewhere on the arc
+    phi0 = math.acos(1.0 - delta / R)
+    phi = np.linspace(-phi0, phi0, 401)
+    for angle in (0.3, -0.2, 0.6, -0.8, 1.2):
+        r = steady_rolling(SELF_LOCKING, delta, -np.inf, speed / R, n_points=121, slip_angle_rad=angle)
+        assert math.isinf(float(r.load_n)) == bool(np.any(sliding_slope_at(phi, SELF_LOCKING, math.cos(angle)) < 0.0))
+        assert angle in (0.3, -0.2) or 0.0 < float(r.load_n) < math.inf
+
+
+ORDINARY = TireParams(radius_m=0.3, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.7)
+
+
+@pytest.mark.parametrize("p, delta_share", [(SELF_LOCKING, 0.02), (ORDINARY, 0.02), (ORDINARY, 0.1)])
+def test_an_oblique_drag_tends_to_the_straight_one_on_a_tyre_with_a_slip_bound(p, delta_share):
+    """Where every spoke has its bound (the self-locking tyre shallow, an ordinary tyre), load, net pull and
+    torque tend to the straight drag's as d_y -> 0, the gap shrinking with the drag angle (as 1 - cos)."""
+    delta, speed = delta_share * p.radius_m, 0.1
+    straight = steady_state(p, delta, 0.0, speed, 0.0, n_points=121)
+    want = np.array([float(straight.load_n), float(straight.net_pull_n), float(straight.torque_y_nm)])
+    assert np.all(np.isfinite(want)) and want[0] > 0.0
+    gaps = []
+    for angle in (1e-2, 1e-4, 1e-9):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            r = steady_state(p, delta, 0.0, speed * math.cos(angle), -speed * math.sin(angle), n_points=121)
+        got = np.array([float(r.load_n), float(r.net_pull_n), float(r.torque_y_nm)])
+        gaps.append(np.abs(got - want) / np.abs(want))
+    assert np.all(gaps[0] < 1e-3) and np.all(gaps[1] <= 1e-6) and np.all(gaps[2] <= 1e-12)

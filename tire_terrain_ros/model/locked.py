@@ -13,14 +13,19 @@ back raises its normal force faster than its tangential one, so it sticks, and i
 with the travel. Dragged for good, its stretch and its force are unbounded: the anchor is at
 -inf, the load +inf, the net pull -inf, and the torque +inf (:meth:`.law.SpokeLaw.torque`), the
 limits of a wheel dragged ever further (a test holds the time-stepped wheel to them). Out of
-contact it holds no stretch (C = P).
+contact it holds no stretch (C = P). An oblique drag's spoke slides along x at the friction
+mu |d_x|, so it has the same gap where K11 + mu d_x K12 <= 0 and the same limits, which makes the
+result continuous in the drag angle at d_y -> 0. Its lateral force and the overturning and
+aligning moments are given their straight-drag values, 0: the stretch that grows with the travel
+has a lateral part d_y / d_x of the longitudinal one, so dragged for good they are unbounded as
+well (-sign(d_y) inf for the side force), a limit that does not commute with d_y -> 0 and that the
+pass does not resolve.
 """
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .contact import effective_stiffness
 from .law import SpokeLaw
 
 Array = NDArray[np.float64]
@@ -60,7 +65,8 @@ def locked_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu:
 
 def _straight_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float,
                      drag_x: Array | float) -> tuple[Array, Array]:
-    """The planar slip bound against a straight drag: forward for d = (1, 0), backward for d = (-1, 0)."""
+    """The planar slip bound against the drag's part along x at friction ``mu``: forward for d_x >= 0, backward
+    for d_x < 0 (a straight drag's at the full mu, an oblique one's at mu |d_x|)."""
     lo, hi = law.bounds(cos_phi, sin_phi, pen, mu)
     bound = np.where(np.asarray(drag_x) >= 0.0, lo, hi)
     if not law.nonlinear:  # a spoke without that slip bound: unbounded stick in contact, none outside
@@ -70,15 +76,20 @@ def _straight_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, 
 
 def _oblique_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, mu: Array | float, drag_x: Array,
                     drag_y: Array) -> tuple[Array, Array]:
-    """The anchor and the lateral force for a drag with a lateral part (d_y != 0)."""
+    """The anchor and the lateral offset for a drag with a lateral part (d_y != 0).
+
+    F_x = -mu d_x F_z is the planar edge at the friction mu |d_x| (the linear law's
+    dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12) is ``law.bounds`` at mu |d_x|, to the bit), so a spoke
+    whose slope K11 + mu d_x K12 is not positive has no full slide (there F_z = pi det K / slope <= 0) and
+    sticks without bound, as on the straight drag: its anchor is at -+inf, and its lateral offset is
+    left at 0 (the pass gives it the planar limits, :mod:`.locked`).
+    """
+    share = mu * np.abs(drag_x)
+    anchor, _ = _straight_anchor(law, cos_phi, sin_phi, pen, share, drag_x)
     if law.nonlinear:
-        lo, hi = law.bounds(cos_phi, sin_phi, pen, mu * np.abs(drag_x))
-        anchor = np.where(drag_x >= 0.0, lo, hi)
-        normal = law.resolve(cos_phi, sin_phi, pen, anchor, np.ones(np.shape(anchor), dtype=bool),
-                             mu * np.abs(drag_x)).fz
-        return anchor, -mu * normal * drag_y * law.s_lat
-    k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dx = pen * (k12 + mu * drag_x * k22) / (k11 + mu * drag_x * k12)
-    normal = k22 * pen - k12 * dx
-    return law.radius * sin_phi - dx, -mu * normal * drag_y * law.s_lat
+        normal = law.resolve(cos_phi, sin_phi, pen, anchor, np.ones(np.shape(anchor), dtype=bool), share).fz
+    else:
+        k11, k12, k22, _ = law.stiffness(cos_phi, sin_phi)
+        stuck = np.isinf(anchor)
+        normal = np.where(stuck, 0.0, k22 * pen - k12 * (law.radius * sin_phi - np.where(stuck, 0.0, anchor)))
+    return anchor, -mu * normal * drag_y * law.s_lat

@@ -14,12 +14,13 @@ forces and the three torques. A locked spoke holds no friction work, exit loss
 or terrain work in the pass (they are not the locked wheel's dissipation, which
 the caller closes from the drag), so those sums are zero.
 
-A straight drag whose spoke has no slip bound against it (MODEL.md's a <= 0 forward,
-b <= 0 backward) sticks without bound: its anchor is at -inf (+inf), so its own
+A spoke with no slip bound against the drag (MODEL.md's a <= 0 forward, b <= 0 backward on a
+straight drag; K11 + mu d_x K12 <= 0 on an oblique one, the bound at the friction mu |d_x|)
+sticks without bound: its anchor is at -inf (+inf), so its own
 scalar return map keeps the anchor there (the shared ``resolve_linear`` would give
 a NaN slip, -inf - -inf, where the NumPy law gives 0), its torque is the limit -sign(F_x) inf of
-``SpokeLaw.torque``, and its overturning and aligning moments are 0 (it has no
-lateral force nor lateral stretch along that limit). The operating points (and
+``SpokeLaw.torque``, and its lateral force and overturning and aligning moments take
+their straight-drag value 0 (:mod:`..locked` says why that is the d_y -> 0 value). The operating points (and
 parameter sets, one row of ``coef`` each) are independent; the outer loop runs
 over them and nothing is allocated inside it.
 """
@@ -68,40 +69,46 @@ def nonlinear_bounds(cf, cos_phi, sin_phi, pen, mu):
 
 
 @njit(**_OPTS)
-def locked_anchor(cf, sw_perp, nonlinear, cos_phi, sin_phi, pen, mu, drag_x, drag_y):
-    """Scalar ``locked.locked_anchor``: the anchor (x, y) of a spoke in full slide against the drag."""
+def linear_bound(cf, cos_phi, sin_phi, pen, mu, forward):
+    """Scalar ``locked._straight_anchor`` of the linear law: the planar slip bound at friction ``mu``, forward or
+    backward; -inf (+inf) where it does not exist and the spoke is in contact, the tip outside."""
     tip_x = cf[R] * sin_phi
+    k11, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
+    if forward:
+        slope_f = k11 + mu * k12
+        if slope_f > 0.0:
+            return tip_x - (mu * k22 + k12) * pen / slope_f
+        return -math.inf if pen > 0.0 else tip_x  # no bound: unbounded stick in contact, none outside
+    slope_b = k11 - mu * k12
+    if slope_b > 0.0:
+        return tip_x + (mu * k22 - k12) * pen / slope_b
+    return math.inf if pen > 0.0 else tip_x
+
+
+@njit(**_OPTS)
+def locked_anchor(cf, nonlinear, cos_phi, sin_phi, pen, mu, drag_x, drag_y):
+    """Scalar ``locked.locked_anchor``: the anchor (x, y) of a spoke in full slide against the drag.
+
+    An oblique drag's anchor is the planar bound at the friction mu |d_x|, unbounded where that bound does
+    not exist (its lateral offset then 0, as on the straight drag)."""
+    forward = drag_x >= 0.0
     if drag_y == 0.0:  # straight: the planar slip bound against the drag, forward or backward
-        forward = drag_x >= 0.0
         if nonlinear:
             lo, hi = nonlinear_bounds(cf, cos_phi, sin_phi, pen, mu)
             return (lo if forward else hi), 0.0
-        k11, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
-        if forward:
-            slope_f = k11 + mu * k12
-            if slope_f > 0.0:
-                return tip_x - (mu * k22 + k12) * pen / slope_f, 0.0
-            return (-math.inf if pen > 0.0 else tip_x), 0.0  # no bound: unbounded stick in contact, none outside
-        slope_b = k11 - mu * k12
-        if slope_b > 0.0:
-            return tip_x + (mu * k22 - k12) * pen / slope_b, 0.0
-        return (math.inf if pen > 0.0 else tip_x), 0.0
+        return linear_bound(cf, cos_phi, sin_phi, pen, mu, forward), 0.0
+    share = mu * abs(drag_x)
     if nonlinear:  # the planar bound at the friction mu |d_x|, the lateral force the disc leaves
-        share = mu * abs(drag_x)
         lo, hi = nonlinear_bounds(cf, cos_phi, sin_phi, pen, share)
-        anchor = lo if drag_x >= 0.0 else hi
+        anchor = lo if forward else hi
         normal = resolve_nonlinear(cf, cos_phi, sin_phi, pen, anchor, True, share)[3]
         return anchor, -mu * normal * drag_y * cf[S_LAT]
-    # contact.effective_stiffness: the series stiffness from the compliances
-    cc, ss, cs = cos_phi * cos_phi, sin_phi * sin_phi, cos_phi * sin_phi
-    s11 = cf[SF_PAR] + cf[SW_PAR] * cc + sw_perp * ss
-    s22 = cf[SF_PERP] + cf[SW_PAR] * ss + sw_perp * cc
-    s12 = (cf[SW_PAR] - sw_perp) * cs
-    det = s11 * s22 - s12 * s12
-    k11, k12, k22 = s22 / det, -s12 / det, s11 / det
-    dx = pen * (k12 + mu * drag_x * k22) / (k11 + mu * drag_x * k12)
-    normal = k22 * pen - k12 * dx
-    return tip_x - dx, -mu * normal * drag_y * cf[S_LAT]
+    anchor = linear_bound(cf, cos_phi, sin_phi, pen, share, forward)
+    if math.isinf(anchor):
+        return anchor, 0.0
+    _, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
+    normal = k22 * pen - k12 * (cf[R] * sin_phi - anchor)
+    return anchor, -mu * normal * drag_y * cf[S_LAT]
 
 
 @njit(**_OPTS)
@@ -127,10 +134,10 @@ def resolve_held(cf, cos_phi, sin_phi, pen, anchor, contact, mu):
 
 
 @njit(**_OPTS)
-def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_travel, n_points, lateral, out):
+def locked_pass(coef, flags, delta, drag_x, drag_y, omega, locked_travel, n_points, lateral, out):
     """Fill ``out`` (len(OUTPUTS), P) for P locked operating points: 1-D ``delta``, the unit drag direction
     (``drag_x``, ``drag_y``), ``omega`` = ground speed / R, ``locked_travel`` [m] (inf: dragged for good);
-    ``coef`` (P, NCOEF) and ``sw_perp`` (P,) the tyre's radial compliance; ``flags`` as the wheel kernel's;
+    ``coef`` (P, NCOEF); ``flags`` as the wheel kernel's;
     ``lateral``: resolve in 3-D (the batch's switch, as the NumPy pass's)."""
     nonlinear, law_history, shear, rate = flags[0] != 0, flags[1] != 0, flags[3] != 0, flags[4] != 0
     damped, wedge, isotropic = flags[5] != 0, flags[7] != 0, flags[9] != 0
@@ -163,8 +170,10 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
             if shear:
                 shear_j = soil_shear(radius, math.inf, phi, eta, dx_p, 0.0, dy_p if lateral else 0.0)
             mu = friction(cf, shear, rate, shear_j, sliding)
-            anchor, anchor_y = locked_anchor(cf, sw_perp[p], nonlinear, cos_phi, sin_phi, pen, mu, dx_p, dy_p)
-            if lateral:
+            anchor, anchor_y = locked_anchor(cf, nonlinear, cos_phi, sin_phi, pen, mu, dx_p, dy_p)
+            # an unbounded stick of the linear law (straight or oblique) takes the planar limits: the disc's
+            # move would be inf - inf
+            if lateral and not (math.isinf(anchor) and not nonlinear):
                 if nonlinear:
                     rl = resolve_lateral_nonlinear(cf, s_lat, cos_phi, sin_phi, pen, anchor, anchor_y, inside, mu)
                     z = rl[8]
@@ -182,7 +191,7 @@ def locked_pass(coef, sw_perp, flags, delta, drag_x, drag_y, omega, locked_trave
                     z = cf[SF_PERP] * fz if cf[SF_PERP] > 0.0 else 0.0
             leaving = inside and pen <= 0.0 and j > 0
             anchor_z = pen - radius * cos_phi if law_history else -eta
-            stuck = math.isinf(anchor)  # unbounded stick (straight drag, no lateral force): the limits
+            stuck = math.isinf(anchor)  # unbounded stick (its lateral force 0): the limits
             if nonlinear:
                 tau = (anchor_z - z) * fx - (anchor - cf[SF_PAR] * fx) * fz
                 tx = (anchor_y - cf[SF_LAT] * fy) * fz - (anchor_z - z) * fy
@@ -227,11 +236,10 @@ def locked_sums(law: SpokeLaw, shape: tuple[int, ...], delta: NDArray[np.float64
     integrals the caller's closing forms need, by name (:data:`OUTPUTS`), each of ``shape``."""
     size = int(np.prod(shape))
     coef = point_coefficients(law, shape)
-    sw_perp = np.ascontiguousarray(np.broadcast_to(np.asarray(law.sw_perp, dtype=float), shape)).reshape(-1)
     flat = [np.ascontiguousarray(np.broadcast_to(a, shape), dtype=float).reshape(-1)
             for a in (delta, drag_x, drag_y, omega, locked_travel)]
     out = np.empty((len(OUTPUTS), size))
-    locked_pass(coef, sw_perp, law_flags(law), *flat, int(n_points), bool(lateral), out)
+    locked_pass(coef, law_flags(law), *flat, int(n_points), bool(lateral), out)
     return {name: out[k].reshape(shape) for k, name in enumerate(OUTPUTS)}
 
 
@@ -240,5 +248,5 @@ def warm() -> None:
     coef = warm_coefficients()
     one = np.array([0.1])
     for lateral in (False, True):
-        locked_pass(coef, np.ones(1), np.zeros(len(FLAGS), dtype=np.int64), one, np.array([1.0]), np.zeros(1),
+        locked_pass(coef, np.zeros(len(FLAGS), dtype=np.int64), one, np.array([1.0]), np.zeros(1),
                     np.array([1.0]), np.array([np.inf]), 5, lateral, np.empty((len(OUTPUTS), 1)))
