@@ -185,7 +185,7 @@ def test_an_unbounded_stick_gives_its_limits_on_both_backends(monkeypatch, backe
         runs = [steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121),
                 steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121, always_3d=True),
                 steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121,
-                               slip_angle_rad=np.array([0.0, 0.6, -0.8]))]
+                               slip_angle_rad=np.array([0.0, 0.9, -0.8]))]
         near = steady_rolling(SELF_LOCKING, delta, -np.inf, 0.17, n_points=121,
                               slip_angle_rad=np.array([1e-9, -1e-9, 0.3, -0.2]))
     for r in runs:

@@ -8,7 +8,7 @@ import pytest
 from tire_terrain_ros.model import SpokeWheels, TireParams, steady_rolling, steady_state
 from tire_terrain_ros.model.contact import effective_stiffness
 from tire_terrain_ros.model.law import SpokeLaw
-from tire_terrain_ros.model.locked import locked_anchor
+from tire_terrain_ros.model.locked import locked_anchor, oblique_lock
 from tire_terrain_ros.model.steady import param_arrays
 from tire_terrain_ros.tools.ident.locked import locked_forces
 
@@ -89,8 +89,9 @@ def sliding_slope_at(phi: np.ndarray, p: TireParams, drag_x: float) -> np.ndarra
 
 def test_the_oblique_anchor_is_the_closed_form_and_unbounded_where_its_slope_is_not_positive():
     """F_x = -mu d_x F_z solved for the stretch: dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12) (K from
-    contact.effective_stiffness) where the slope is positive, -sign(d_x) inf where it is not and the spoke
-    is in contact, the tip (no stretch) outside; the lateral offset -mu F_z d_y s_lat, 0 on an unbounded stick."""
+    contact.effective_stiffness) where the slope is positive and the stretch cannot grow along the disc's
+    edge, -sign(d_x) inf elsewhere in contact, the tip (no stretch) outside; the lateral offset
+    -mu F_z d_y s_lat, 0 on an unbounded stick."""
     law = SpokeLaw.build([SELF_LOCKING])
     phi = np.linspace(-0.5, 0.5, 201)[:, None]
     cos_phi, sin_phi = np.cos(phi), np.sin(phi)
@@ -102,7 +103,7 @@ def test_the_oblique_anchor_is_the_closed_form_and_unbounded_where_its_slope_is_
         anchor, lateral = locked_anchor(law, cos_phi, sin_phi, pen, law.mu, drag_x, drag_y)
     k11, k12, k22 = effective_stiffness(cos_phi, sin_phi, law.sw_par, law.sw_perp, law.sf_par, law.sf_perp)
     slope = k11 + law.mu * drag_x * k12
-    bounded = slope > 0.0
+    bounded = (slope > 0.0) & ~oblique_lock(k11, k12, law.mu, drag_x, drag_y, law.s_lat)
     stuck = ~bounded & (pen > 0.0)
     assert stuck.any() and bounded.any() and np.any(~bounded & (pen == 0.0))
     dx = pen * (k12 + law.mu * drag_x * k22) / np.where(bounded, slope, 1.0)
@@ -134,13 +135,14 @@ def test_an_oblique_drag_tends_to_the_straight_one_where_a_spoke_has_no_slip_bou
                 assert [float(getattr(near, f)) for f in fields] == want
                 side = float(near.side_force_n)
                 assert np.sign(side) == -np.sign(vy) and abs(side) < 1e-3 * abs(vy) / 1e-9
-    # unbounded exactly where MODEL.md's a(phi) at mu |d_x| is negative somewhere on the arc
+    # unbounded where MODEL.md's a(phi) at mu |d_x| is negative somewhere on the arc (and a little beyond)
     phi0 = math.acos(1.0 - delta / R)
     phi = np.linspace(-phi0, phi0, 401)
-    for angle in (0.3, -0.2, 0.6, -0.8, 1.2):
+    for angle, unbounded in ((0.3, True), (-0.2, True), (0.6, True), (-0.8, False), (1.2, False)):
         r = steady_rolling(SELF_LOCKING, delta, -np.inf, speed / R, n_points=121, slip_angle_rad=angle)
-        assert math.isinf(float(r.load_n)) == bool(np.any(sliding_slope_at(phi, SELF_LOCKING, math.cos(angle)) < 0.0))
-        assert angle in (0.3, -0.2) or 0.0 < float(r.load_n) < math.inf
+        no_slide = bool(np.any(sliding_slope_at(phi, SELF_LOCKING, math.cos(angle)) < 0.0))
+        assert no_slide == (abs(angle) < 0.5) and math.isinf(float(r.load_n)) == unbounded
+        assert unbounded or 0.0 < float(r.load_n) < math.inf
 
 
 ORDINARY = TireParams(radius_m=0.3, spokes=360, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.7)
@@ -162,3 +164,52 @@ def test_an_oblique_drag_tends_to_the_straight_one_on_a_tyre_with_a_slip_bound(p
         got = np.array([float(r.load_n), float(r.net_pull_n), float(r.torque_y_nm)])
         gaps.append(np.abs(got - want) / np.abs(want))
     assert np.all(gaps[0] < 1e-3) and np.all(gaps[1] <= 1e-6) and np.all(gaps[2] <= 1e-12)
+
+
+@pytest.mark.parametrize("angle", [0.3, 0.62, 0.9, 1.2])
+def test_an_oblique_drag_is_unbounded_where_the_time_stepped_wheel_grows_without_bound(angle):
+    """MODEL.md's self-locking tyre dragged obliquely at constant height: at 0.62 rad every spoke has a full
+    slide at mu |d_x| (a > 0 on the arc), yet the time-stepped wheel's load, drag and side force grow
+    linearly with the travel (stretch along the friction disc's edge), and the pass gives +inf; at 0.9 and
+    1.2 rad the wheel settles on the pass's finite load."""
+    delta, speed, dt = 0.1 * R, 0.05, 0.01
+    phi0 = math.acos(1.0 - delta / R)
+    phi = np.linspace(-phi0, phi0, 401)
+    assert np.any(sliding_slope_at(phi, SELF_LOCKING, math.cos(angle)) < 0.0) == (angle == 0.3)
+    vx, vy = speed * math.cos(angle), -speed * math.sin(angle)
+    w = SpokeWheels(SELF_LOCKING, 1)
+    lower(w, delta)
+    x = y = 0.0
+    seen = []
+    for k in range(1, 8001):
+        x, y = x + vx * dt, y + vy * dt
+        w.step(dt, x, R - delta, vx, 0.0, 0.0, 0.0, y_m=y, vy_m_s=vy)
+        if k % 2000 == 0:  # 1, 2, 3, 4 m of travel
+            seen.append((w.force_z_n[0], w.force_x_n[0], w.force_y_n[0]))
+    load, pull, side = (np.array([s[i] for s in seen]) for i in range(3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        steady = steady_state(SELF_LOCKING, delta, 0.0, vx, vy, n_points=121)
+    if angle < 0.8:
+        assert np.all(np.diff(load) > 50.0) and np.all(np.diff(pull) < -40.0) and np.all(np.diff(side) > 20.0)
+        assert float(steady.load_n) == math.inf and float(steady.net_pull_n) == -math.inf
+    else:
+        assert np.ptp(load) < 1e-6 * load[-1]
+        assert load[-1] == pytest.approx(float(steady.load_n), rel=1e-3)
+        assert side[-1] == pytest.approx(float(steady.side_force_n), rel=1e-3)
+
+
+def test_the_oblique_lock_holds_wherever_the_slope_at_mu_dx_is_not_positive():
+    """oblique_lock includes every spoke without a full slide at mu |d_x| (K11 + mu d_x K12 <= 0), and is the
+    straight drag's a <= 0 (b <= 0 backward) as d_y -> 0."""
+    law = SpokeLaw.build([SELF_LOCKING])
+    phi = np.linspace(-1.2, 1.2, 241)[:, None]
+    k11, k12, _, _ = law.stiffness(np.cos(phi), np.sin(phi))
+    angle = np.linspace(-math.pi, math.pi, 181)
+    drag_x, drag_y = np.cos(angle), -np.sin(angle)
+    lock = oblique_lock(k11, k12, law.mu, drag_x, drag_y, law.s_lat)
+    slope = k11 + law.mu * drag_x * k12
+    assert np.all(lock[slope <= 0.0]) and np.any(lock & (slope > 0.0)) and np.any(~lock)
+    for ahead in (1.0, -1.0):
+        near = oblique_lock(k11, k12, law.mu, np.array(ahead), np.array(1e-12), law.s_lat)
+        np.testing.assert_array_equal(near, k11 + ahead * law.mu * k12 < 0.0)

@@ -15,11 +15,12 @@ with the travel. Dragged for good, its stretch and its force are unbounded: the 
 limits of a wheel dragged ever further (a test holds the time-stepped wheel to them). Out of
 contact it holds no stretch (C = P). An oblique drag's spoke slides along x at the friction
 mu |d_x|, so it has the same gap where K11 + mu d_x K12 <= 0 and the same limits, which makes the
-result continuous in the drag angle at d_y -> 0. Its lateral force and the overturning and
-aligning moments are given their straight-drag values, 0: the stretch that grows with the travel
-has a lateral part d_y / d_x of the longitudinal one, so dragged for good they are unbounded as
-well (-sign(d_y) inf for the side force), a limit that does not commute with d_y -> 0 and that the
-pass does not resolve.
+result continuous in the drag angle at d_y -> 0; in 3-D its stretch can also grow along the
+friction disc's edge where a full slide exists (:func:`oblique_lock`), and the time-stepped wheel
+does grow there. Such a spoke's lateral force and overturning and aligning moments are given their
+straight-drag values, 0: its lateral stretch grows with the travel too, so dragged for good the
+side force is -sign(d_y) inf for any d_y != 0 (a limit that does not commute with d_y -> 0), which
+the pass does not take; the side force it reports is that of the spokes that slide.
 """
 from __future__ import annotations
 
@@ -82,7 +83,9 @@ def _oblique_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, m
     dx = pi (K12 + mu d_x K22) / (K11 + mu d_x K12) is ``law.bounds`` at mu |d_x|, to the bit), so a spoke
     whose slope K11 + mu d_x K12 is not positive has no full slide (there F_z = pi det K / slope <= 0) and
     sticks without bound, as on the straight drag: its anchor is at -+inf, and its lateral offset is
-    left at 0 (the pass gives it the planar limits, :mod:`.locked`).
+    left at 0 (the pass gives it the planar limits, :mod:`.locked`). So does a linear spoke whose stretch can
+    grow along the friction cone's edge (:func:`oblique_lock`), which has a finite full slide that the drag
+    does not reach.
     """
     share = mu * np.abs(drag_x)
     anchor, _ = _straight_anchor(law, cos_phi, sin_phi, pen, share, drag_x)
@@ -90,6 +93,28 @@ def _oblique_anchor(law: SpokeLaw, cos_phi: Array, sin_phi: Array, pen: Array, m
         normal = law.resolve(cos_phi, sin_phi, pen, anchor, np.ones(np.shape(anchor), dtype=bool), share).fz
     else:
         k11, k12, k22, _ = law.stiffness(cos_phi, sin_phi)
+        ahead = np.asarray(drag_x) >= 0.0
+        anchor = np.where(oblique_lock(k11, k12, mu, drag_x, drag_y, law.s_lat) & (pen > 0.0),
+                          np.where(ahead, -np.inf, np.inf), anchor)
         stuck = np.isinf(anchor)
         normal = np.where(stuck, 0.0, k22 * pen - k12 * (law.radius * sin_phi - np.where(stuck, 0.0, anchor)))
     return anchor, -mu * normal * drag_y * law.s_lat
+
+
+def oblique_lock(k11: Array, k12: Array, mu: Array | float, drag_x: Array, drag_y: Array,
+                 s_lat: Array | float) -> NDArray[np.bool_]:
+    """Whether a linear spoke dragged along (d_x, d_y) sticks without bound in 3-D, slope or not.
+
+    Its stretch e can grow as t w with the force -(K11 w_x, w_y / s_lat, K12 w_x) on the disc's edge when
+    -mu sign(d_x) K12 > K11, at w_y / w_x = r = s_lat sqrt(mu² K12² - K11²); the hub's drag v d minus the
+    anchor's slip, lambda times the force's tangential part, is that growth where
+    |d_y / d_x| (1 + lambda K11) / (1 + lambda / s_lat) = r for some lambda >= 0 (lambda = 0: pure stick),
+    i.e. where r |d_x| >= |d_y| min(1, K11 s_lat). That holds wherever K11 + mu d_x K12 <= 0, and on more
+    spokes: MODEL.md's self-locking tyre at delta = 0.1 R dragged 0.62 rad off straight has a full slide
+    at mu |d_x| on every spoke, yet the time-stepped wheel's load grows with the travel (tested).
+    """
+    sign = np.where(np.asarray(drag_x) >= 0.0, 1.0, -1.0)
+    edge = mu * mu * k12 * k12 - k11 * k11
+    with np.errstate(invalid="ignore"):
+        ratio = s_lat * np.sqrt(np.maximum(edge, 0.0))
+    return (-mu * sign * k12 > k11) & (ratio * np.abs(drag_x) >= np.abs(drag_y) * np.minimum(1.0, k11 * s_lat))

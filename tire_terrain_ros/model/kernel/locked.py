@@ -15,8 +15,8 @@ or terrain work in the pass (they are not the locked wheel's dissipation, which
 the caller closes from the drag), so those sums are zero.
 
 A spoke with no slip bound against the drag (MODEL.md's a <= 0 forward, b <= 0 backward on a
-straight drag; K11 + mu d_x K12 <= 0 on an oblique one, the bound at the friction mu |d_x|)
-sticks without bound: its anchor is at -inf (+inf), so its own
+straight drag; K11 + mu d_x K12 <= 0 on an oblique one, the bound at the friction mu |d_x|,
+or a stretch that can grow along the friction disc's edge, ``oblique_lock``) sticks without bound: its anchor is at -inf (+inf), so its own
 scalar return map keeps the anchor there (the shared ``resolve_linear`` would give
 a NaN slip, -inf - -inf, where the NumPy law gives 0), its torque is the limit -sign(F_x) inf of
 ``SpokeLaw.torque``, and its lateral force and overturning and aligning moments take
@@ -86,6 +86,16 @@ def linear_bound(cf, cos_phi, sin_phi, pen, mu, forward):
 
 
 @njit(**_OPTS)
+def oblique_lock(k11, k12, mu, drag_x, drag_y, s_lat):
+    """Scalar ``locked.oblique_lock``: the linear spoke's stretch can grow without bound along the disc's edge."""
+    sign = 1.0 if drag_x >= 0.0 else -1.0
+    if not -mu * sign * k12 > k11:
+        return False
+    ratio = s_lat * math.sqrt(max(mu * mu * k12 * k12 - k11 * k11, 0.0))
+    return ratio * abs(drag_x) >= abs(drag_y) * min(1.0, k11 * s_lat)
+
+
+@njit(**_OPTS)
 def locked_anchor(cf, nonlinear, cos_phi, sin_phi, pen, mu, drag_x, drag_y):
     """Scalar ``locked.locked_anchor``: the anchor (x, y) of a spoke in full slide against the drag.
 
@@ -106,7 +116,9 @@ def locked_anchor(cf, nonlinear, cos_phi, sin_phi, pen, mu, drag_x, drag_y):
     anchor = linear_bound(cf, cos_phi, sin_phi, pen, share, forward)
     if math.isinf(anchor):
         return anchor, 0.0
-    _, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
+    k11, k12, k22, _ = stiffness(cf, cos_phi, sin_phi)
+    if pen > 0.0 and oblique_lock(k11, k12, mu, drag_x, drag_y, cf[S_LAT]):
+        return (-math.inf if forward else math.inf), 0.0
     normal = k22 * pen - k12 * (cf[R] * sin_phi - anchor)
     return anchor, -mu * normal * drag_y * cf[S_LAT]
 
