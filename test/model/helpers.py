@@ -1,9 +1,21 @@
 """Shared builders for the model tests."""
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 
 from tire_terrain_ros.model import SpokeWheels, TireParams
+
+from ..conftest import REPO_ROOT
+
+
+def run_without_numba(code: str) -> subprocess.CompletedProcess:
+    """Run ``code`` in a fresh interpreter where ``import numba`` raises ImportError (text output captured)."""
+    return subprocess.run([sys.executable, "-c", "import sys\nsys.modules['numba'] = None\n" + code],
+                          capture_output=True, text=True, cwd=REPO_ROOT, check=True,
+                          env={"PYTHONPATH": str(REPO_ROOT), "PATH": "/usr/bin:/bin"})
 
 
 def tractor(**changes: float) -> TireParams:

@@ -1,8 +1,6 @@
 """The compiled kernel against the NumPy reference: the same phases, and outputs to 1e-12, step for step."""
 import math
 import os
-import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
@@ -17,7 +15,7 @@ from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.kernel.layout import LEDGER, SPOKE_STATE
 from tire_terrain_ros.model.loading import load_deflection
 
-from ..conftest import REPO_ROOT
+from .helpers import run_without_numba
 
 pytestmark = pytest.mark.skipif(not available(), reason="numba cannot be imported here")
 
@@ -250,8 +248,7 @@ def test_snapshot_holds_the_window():
 
 def test_without_numba_the_numpy_path_runs_and_says_so_once():
     code = (
-        "import sys, warnings\n"
-        "sys.modules['numba'] = None\n"  # import numba raises ImportError
+        "import warnings\n"
         "from tire_terrain_ros.model import SpokeWheels, TireParams\n"
         "p = TireParams(radius_m=0.5, spokes=36, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6)\n"
         "with warnings.catch_warnings(record=True) as caught:\n"
@@ -259,8 +256,7 @@ def test_without_numba_the_numpy_path_runs_and_says_so_once():
         "    a, b = SpokeWheels(p, 1), SpokeWheels(p, 2, backend='numba')\n"
         "    a.reset(0.0, 0.48, 0.0); a.step(1e-3, 0.0, 0.48, 0.0, 0.0, 0.0, 0.0)\n"
         "print(a.backend, b.backend, len(caught), caught[0].message if caught else '', a.force_z_n[0] > 0)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO_ROOT, check=True,
-                         env={"PYTHONPATH": str(REPO_ROOT), "PATH": "/usr/bin:/bin"})
+    out = run_without_numba(code)
     backend_a, backend_b, warned, *message = out.stdout.split()
     assert (backend_a, backend_b, warned) == ("numpy", "numpy", "1"), out.stdout + out.stderr
     assert "NumPy implementation runs" in " ".join(message) and message[-1] == "True"

@@ -1,8 +1,6 @@
 """The compiled locked-wheel steady pass against the NumPy pass it follows, operation for operation."""
 import dataclasses
 import math
-import subprocess
-import sys
 import warnings
 
 import numpy as np
@@ -18,7 +16,7 @@ from tire_terrain_ros.model.loading import compiled_locked_pass
 from tire_terrain_ros.model.steady import SteadyRolling
 from tire_terrain_ros.tools.ident.locked import locked_forces
 
-from ..conftest import REPO_ROOT
+from .helpers import run_without_numba
 from .test_kernel import EFFECT_VALUES, EFFECTS, ULP_EFFECTS, on_both_backends, tolerance, tyres
 from .test_locked import R as SMALL_R
 from .test_locked import SELF_LOCKING
@@ -236,8 +234,7 @@ def test_a_wheel_dragged_straight_back_is_the_mirror_of_one_dragged_ahead(monkey
 def test_without_numba_the_locked_pass_runs_on_numpy():
     """Where Numba cannot be imported the locked pass is NumPy's, to the bit, planar and 3-D."""
     code = (
-        "import sys, warnings\n"
-        "sys.modules['numba'] = None\n"
+        "import warnings\n"
         "warnings.simplefilter('ignore')\n"
         "from tire_terrain_ros.model import TireParams, steady_rolling\n"
         "from tire_terrain_ros.model.loading import compiled_locked_pass\n"
@@ -245,8 +242,7 @@ def test_without_numba_the_locked_pass_runs_on_numpy():
         "a = steady_rolling(p, 0.03, -float('inf'), n_points=101)\n"
         "b = steady_rolling(p, 0.03, -float('inf'), slip_angle_rad=0.3, n_points=101)\n"
         "print(compiled_locked_pass(), repr(float(a.net_pull_n)), repr(float(b.side_force_n)))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO_ROOT, check=True,
-                         env={"PYTHONPATH": str(REPO_ROOT), "PATH": "/usr/bin:/bin"})
+    out = run_without_numba(code)
     module, pull, side = out.stdout.split()
     p = TireParams(radius_m=0.5, spokes=36, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6)
     planar, _ = on_both_backends(lambda: steady_rolling(p, 0.03, -np.inf, n_points=101))

@@ -1,6 +1,4 @@
 """The compiled 3-D steady pass (slip angle) against the NumPy pass it follows, operation for operation."""
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,7 +10,7 @@ from tire_terrain_ros.model.effects import Effects
 from tire_terrain_ros.model.kernel import available
 from tire_terrain_ros.model.loading import compiled_passes
 
-from ..conftest import REPO_ROOT
+from .helpers import run_without_numba
 from .test_kernel import EFFECT_VALUES, EFFECTS, STEADY_FIELDS, on_both_backends, tolerance, tyres
 
 pytestmark = pytest.mark.skipif(not available(), reason="numba cannot be imported here")
@@ -117,16 +115,14 @@ def test_3d_steady_pass_with_parameter_arrays_agrees(monkeypatch):
 def test_without_numba_the_3d_pass_runs_on_numpy():
     """Where Numba cannot be imported the lateral pass is NumPy's, to the bit."""
     code = (
-        "import sys, warnings\n"
-        "sys.modules['numba'] = None\n"
+        "import warnings\n"
         "warnings.simplefilter('ignore')\n"
         "from tire_terrain_ros.model import TireParams, steady_rolling\n"
         "from tire_terrain_ros.model.loading import compiled_passes\n"
         "p = TireParams(radius_m=0.5, spokes=36, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6)\n"
         "r = steady_rolling(p, 0.03, 0.1, slip_angle_rad=0.1, n_points=101)\n"
         "print(compiled_passes(lateral=True), repr(float(r.side_force_n)), repr(float(r.aligning_moment_nm)))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO_ROOT, check=True,
-                         env={"PYTHONPATH": str(REPO_ROOT), "PATH": "/usr/bin:/bin"})
+    out = run_without_numba(code)
     module, side, moment = out.stdout.split()
     p = TireParams(radius_m=0.5, spokes=36, k_w_par=2e5, k_w_perp=4e5, k_f_par=3e5, k_f_perp=6e5, mu=0.6)
     ref, _ = on_both_backends(lambda: steady_rolling(p, 0.03, 0.1, slip_angle_rad=0.1, n_points=101))
