@@ -85,7 +85,7 @@ def test_locked_rows_run_through_the_locked_kernel(monkeypatch):
 def test_locked_pass_through_the_kernel_agrees(data, lateral, travel, angle, self_locking):
     """One random parameter set (variant, lateral stiffnesses, damping, up to three effects), dragged straight
     and obliquely at three deflections and two speeds, after a random travel since it locked: every field to
-    1e-11 of its scale (1e-10 with expm1/log1p effects; 1e-9 for the ill-conditioned self-locking stiffnesses and
+    1e-12 of its scale (1e-10 with expm1/log1p effects; 1e-9 for the ill-conditioned self-locking stiffnesses and
     drags within 1e-4 rad of straight), the limits of an unbounded stick in the same places.
     Half the sets take the self-locking tyre's stiffnesses (MODEL.md's a < 0 example, at a random mu), so
     oblique drags reach the spokes without a slip bound at mu |d_x|, also a hair off straight."""
@@ -109,7 +109,7 @@ def test_locked_pass_through_the_kernel_agrees(data, lateral, travel, angle, sel
     # nearly cancel (they agreed to 2e-11 of the load), and the self-locking sets slide where the slip bound's
     # slope K11 + mu d_x K12 is near 0, whose inverse amplifies rounding (1.3e-10 of a 1.5 MN m moment seen)
     ill = self_locking or abs(angle) < 1e-4
-    rel = max(tolerance([params]), 1e-9 if ill else 1e-11)
+    rel = max(tolerance([params]), 1e-9) if ill else tolerance([params])
     assert_locked_agree(ref, fast, params.radius_m, rel)
 
 
